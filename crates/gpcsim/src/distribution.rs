@@ -1,0 +1,457 @@
+//! Distributions of independent uncertain inputs and their Askey families.
+//!
+//! Each distribution is an affine image of a *standard variable* $\xi$ whose density is the
+//! weight of one Askey family (Xiu & Karniadakis 2002, Table 4.1):
+//!
+//! | distribution | standard variable $\xi$ | map $x = a + b\,\xi$ | family |
+//! |---|---|---|---|
+//! | Normal$(\mu, \sigma)$ | $N(0,1)$ | $x = \mu + \sigma \xi$ | probabilists' Hermite |
+//! | Uniform$(l, h)$ | $U(-1, 1)$ | $x = \tfrac{l+h}{2} + \tfrac{h-l}{2}\xi$ | Legendre |
+//! | Gamma$(k, \theta)$ | Gamma$(k, 1)$ | $x = \theta \xi$ | Laguerre, $\alpha = k - 1$ |
+//! | Beta$(\alpha, \beta, l, h)$ | density $\propto (1-\xi)^{\beta-1}(1+\xi)^{\alpha-1}$ on $[-1,1]$ | $x = \tfrac{l+h}{2} + \tfrac{h-l}{2}\xi$ | Jacobi, $a = \beta-1,\ b = \alpha-1$ |
+//!
+//! Beta$(\alpha, \beta, l, h)$ has density $\propto (x-l)^{\alpha-1}(h-x)^{\beta-1}$ on $[l, h]$.
+//!
+//! ## Reference
+//! D. Xiu, G. E. Karniadakis, *The Wiener–Askey polynomial chaos for stochastic differential
+//! equations*, SIAM J. Sci. Comput. 24 (2002) 619–644.
+
+use crate::family::Family;
+use rand::Rng;
+use rand_distr::Distribution as _;
+use statrs::distribution::{Continuous, ContinuousCDF};
+
+/// Why a distribution's parameters were refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DistributionError {
+    #[error("parameter {name} = {value} is not a finite number")]
+    NotFinite { name: &'static str, value: f64 },
+    #[error("standard deviation must be > 0, got {std}")]
+    NonPositiveStd { std: f64 },
+    #[error("low must be < high, got low = {low}, high = {high}")]
+    EmptyInterval { low: f64, high: f64 },
+    #[error("gamma shape must be > 0, got {shape}")]
+    NonPositiveShape { shape: f64 },
+    #[error("gamma scale must be > 0, got {scale}")]
+    NonPositiveScale { scale: f64 },
+    #[error("beta parameters must be > 0, got alpha = {alpha}, beta = {beta}")]
+    NonPositiveBetaParameter { alpha: f64, beta: f64 },
+    #[error("probability must lie in [0, 1], got {p}")]
+    ProbabilityOutOfRange { p: f64 },
+}
+
+fn finite(name: &'static str, value: f64) -> Result<f64, DistributionError> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(DistributionError::NotFinite { name, value })
+    }
+}
+
+/// Normal distribution $N(\mu, \sigma^2)$.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Normal {
+    mean: f64,
+    std: f64,
+}
+
+impl Normal {
+    /// A normal distribution; `std` must be finite and positive.
+    ///
+    /// ```
+    /// use gpcsim::distribution::{Normal, DistributionError};
+    /// assert!(Normal::new(1.0, 0.5).is_ok());
+    /// assert_eq!(Normal::new(1.0, -0.5), Err(DistributionError::NonPositiveStd { std: -0.5 }));
+    /// ```
+    pub fn new(mean: f64, std: f64) -> Result<Self, DistributionError> {
+        let mean = finite("mean", mean)?;
+        let std = finite("std", std)?;
+        if std <= 0.0 {
+            return Err(DistributionError::NonPositiveStd { std });
+        }
+        Ok(Self { mean, std })
+    }
+    pub fn mean(&self) -> f64 {
+        self.mean
+    }
+    pub fn std(&self) -> f64 {
+        self.std
+    }
+}
+
+/// Uniform distribution on $[l, h]$.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Uniform {
+    low: f64,
+    high: f64,
+}
+
+impl Uniform {
+    /// A uniform distribution; requires `low < high`, both finite.
+    pub fn new(low: f64, high: f64) -> Result<Self, DistributionError> {
+        let low = finite("low", low)?;
+        let high = finite("high", high)?;
+        if low >= high {
+            return Err(DistributionError::EmptyInterval { low, high });
+        }
+        Ok(Self { low, high })
+    }
+    pub fn low(&self) -> f64 {
+        self.low
+    }
+    pub fn high(&self) -> f64 {
+        self.high
+    }
+}
+
+/// Gamma distribution with shape $k$ and scale $\theta$: density $\propto x^{k-1} e^{-x/\theta}$.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gamma {
+    shape: f64,
+    scale: f64,
+}
+
+impl Gamma {
+    /// A gamma distribution; requires `shape > 0` and `scale > 0`.
+    pub fn new(shape: f64, scale: f64) -> Result<Self, DistributionError> {
+        let shape = finite("shape", shape)?;
+        let scale = finite("scale", scale)?;
+        if shape <= 0.0 {
+            return Err(DistributionError::NonPositiveShape { shape });
+        }
+        if scale <= 0.0 {
+            return Err(DistributionError::NonPositiveScale { scale });
+        }
+        Ok(Self { shape, scale })
+    }
+    pub fn shape(&self) -> f64 {
+        self.shape
+    }
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+}
+
+/// Beta distribution on $[l, h]$: density $\propto (x-l)^{\alpha-1}(h-x)^{\beta-1}$.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Beta {
+    alpha: f64,
+    beta: f64,
+    low: f64,
+    high: f64,
+}
+
+impl Beta {
+    /// A beta distribution; requires `alpha > 0`, `beta > 0` and `low < high`.
+    pub fn new(alpha: f64, beta: f64, low: f64, high: f64) -> Result<Self, DistributionError> {
+        let alpha = finite("alpha", alpha)?;
+        let beta = finite("beta", beta)?;
+        let low = finite("low", low)?;
+        let high = finite("high", high)?;
+        if alpha <= 0.0 || beta <= 0.0 {
+            return Err(DistributionError::NonPositiveBetaParameter { alpha, beta });
+        }
+        if low >= high {
+            return Err(DistributionError::EmptyInterval { low, high });
+        }
+        Ok(Self {
+            alpha,
+            beta,
+            low,
+            high,
+        })
+    }
+    pub fn alpha(&self) -> f64 {
+        self.alpha
+    }
+    pub fn beta(&self) -> f64 {
+        self.beta
+    }
+    pub fn low(&self) -> f64 {
+        self.low
+    }
+    pub fn high(&self) -> f64 {
+        self.high
+    }
+}
+
+/// An independent uncertain input.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Distribution {
+    Normal(Normal),
+    Uniform(Uniform),
+    Gamma(Gamma),
+    Beta(Beta),
+}
+
+impl From<Normal> for Distribution {
+    fn from(d: Normal) -> Self {
+        Distribution::Normal(d)
+    }
+}
+impl From<Uniform> for Distribution {
+    fn from(d: Uniform) -> Self {
+        Distribution::Uniform(d)
+    }
+}
+impl From<Gamma> for Distribution {
+    fn from(d: Gamma) -> Self {
+        Distribution::Gamma(d)
+    }
+}
+impl From<Beta> for Distribution {
+    fn from(d: Beta) -> Self {
+        Distribution::Beta(d)
+    }
+}
+
+impl Distribution {
+    /// The Askey family orthogonal with respect to the law of the standard variable.
+    pub fn family(&self) -> Family {
+        match self {
+            Distribution::Normal(_) => Family::Hermite,
+            Distribution::Uniform(_) => Family::Legendre,
+            Distribution::Gamma(g) => Family::Laguerre {
+                alpha: g.shape - 1.0,
+            },
+            Distribution::Beta(b) => Family::Jacobi {
+                a: b.beta - 1.0,
+                b: b.alpha - 1.0,
+            },
+        }
+    }
+
+    /// `(shift, scale)` of the affine map $x = \text{shift} + \text{scale}\cdot\xi$.
+    pub fn affine_map(&self) -> (f64, f64) {
+        match self {
+            Distribution::Normal(n) => (n.mean, n.std),
+            Distribution::Uniform(u) => (0.5 * (u.low + u.high), 0.5 * (u.high - u.low)),
+            Distribution::Gamma(g) => (0.0, g.scale),
+            Distribution::Beta(b) => (0.5 * (b.low + b.high), 0.5 * (b.high - b.low)),
+        }
+    }
+
+    /// The input value for a value of the standard variable.
+    pub fn from_standard(&self, xi: f64) -> f64 {
+        let (shift, scale) = self.affine_map();
+        shift + scale * xi
+    }
+
+    /// The standard variable for an input value.
+    pub fn to_standard(&self, x: f64) -> f64 {
+        let (shift, scale) = self.affine_map();
+        (x - shift) / scale
+    }
+
+    /// $E[X]$.
+    pub fn mean(&self) -> f64 {
+        match self {
+            Distribution::Normal(n) => n.mean,
+            Distribution::Uniform(u) => 0.5 * (u.low + u.high),
+            Distribution::Gamma(g) => g.shape * g.scale,
+            Distribution::Beta(b) => b.low + (b.high - b.low) * b.alpha / (b.alpha + b.beta),
+        }
+    }
+
+    /// $\operatorname{Var}[X]$.
+    pub fn variance(&self) -> f64 {
+        match self {
+            Distribution::Normal(n) => n.std * n.std,
+            Distribution::Uniform(u) => (u.high - u.low).powi(2) / 12.0,
+            Distribution::Gamma(g) => g.shape * g.scale * g.scale,
+            Distribution::Beta(b) => {
+                let s = b.alpha + b.beta;
+                (b.high - b.low).powi(2) * b.alpha * b.beta / (s * s * (s + 1.0))
+            }
+        }
+    }
+
+    /// Probability density at `x`.
+    pub fn pdf(&self, x: f64) -> f64 {
+        match self {
+            Distribution::Normal(n) => statrs_normal(n).pdf(x),
+            Distribution::Uniform(u) => {
+                if x >= u.low && x <= u.high {
+                    1.0 / (u.high - u.low)
+                } else {
+                    0.0
+                }
+            }
+            Distribution::Gamma(g) => statrs_gamma(g).pdf(x),
+            Distribution::Beta(b) => {
+                let width = b.high - b.low;
+                let y = (x - b.low) / width;
+                if (0.0..=1.0).contains(&y) {
+                    statrs_beta(b).pdf(y) / width
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    /// Cumulative distribution function at `x`.
+    pub fn cdf(&self, x: f64) -> f64 {
+        match self {
+            Distribution::Normal(n) => statrs_normal(n).cdf(x),
+            Distribution::Uniform(u) => ((x - u.low) / (u.high - u.low)).clamp(0.0, 1.0),
+            Distribution::Gamma(g) => statrs_gamma(g).cdf(x),
+            Distribution::Beta(b) => {
+                let y = ((x - b.low) / (b.high - b.low)).clamp(0.0, 1.0);
+                statrs_beta(b).cdf(y)
+            }
+        }
+    }
+
+    /// Inverse CDF (quantile) for `p` in $[0, 1]$, as Monte Carlo by inversion and QMC need it.
+    pub fn inverse_cdf(&self, p: f64) -> Result<f64, DistributionError> {
+        if !(0.0..=1.0).contains(&p) {
+            return Err(DistributionError::ProbabilityOutOfRange { p });
+        }
+        Ok(match self {
+            Distribution::Normal(n) => statrs_normal(n).inverse_cdf(p),
+            Distribution::Uniform(u) => u.low + p * (u.high - u.low),
+            Distribution::Gamma(g) => statrs_gamma(g).inverse_cdf(p),
+            Distribution::Beta(b) => b.low + (b.high - b.low) * statrs_beta(b).inverse_cdf(p),
+        })
+    }
+
+    /// One draw with a caller-supplied generator.
+    pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> f64 {
+        match self {
+            Distribution::Normal(n) => {
+                let z: f64 = rand_distr::StandardNormal.sample(rng);
+                n.mean + n.std * z
+            },
+            Distribution::Uniform(u) => {
+                let v: f64 = rand_distr::StandardUniform.sample(rng);
+                u.low + v * (u.high - u.low)
+            }
+            Distribution::Gamma(g) => rand_distr::Gamma::new(g.shape, g.scale)
+                .expect("validated gamma parameters")
+                .sample(rng),
+            Distribution::Beta(b) => {
+                let y = rand_distr::Beta::new(b.alpha, b.beta)
+                    .expect("validated beta parameters")
+                    .sample(rng);
+                b.low + (b.high - b.low) * y
+            }
+        }
+    }
+
+    /// A short description, e.g. `normal(mean=1, std=0.1)`.
+    pub fn describe(&self) -> String {
+        match self {
+            Distribution::Normal(n) => format!("normal(mean={}, std={})", n.mean, n.std),
+            Distribution::Uniform(u) => format!("uniform(low={}, high={})", u.low, u.high),
+            Distribution::Gamma(g) => format!("gamma(shape={}, scale={})", g.shape, g.scale),
+            Distribution::Beta(b) => format!(
+                "beta(alpha={}, beta={}, low={}, high={})",
+                b.alpha, b.beta, b.low, b.high
+            ),
+        }
+    }
+}
+
+fn statrs_normal(n: &Normal) -> statrs::distribution::Normal {
+    statrs::distribution::Normal::new(n.mean, n.std).expect("validated normal parameters")
+}
+fn statrs_gamma(g: &Gamma) -> statrs::distribution::Gamma {
+    statrs::distribution::Gamma::new(g.shape, 1.0 / g.scale).expect("validated gamma parameters")
+}
+fn statrs_beta(b: &Beta) -> statrs::distribution::Beta {
+    statrs::distribution::Beta::new(b.alpha, b.beta).expect("validated beta parameters")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn constructors_reject_invalid_parameters() {
+        assert!(matches!(
+            Normal::new(0.0, 0.0),
+            Err(DistributionError::NonPositiveStd { .. })
+        ));
+        assert!(matches!(
+            Normal::new(f64::NAN, 1.0),
+            Err(DistributionError::NotFinite { name: "mean", .. })
+        ));
+        assert!(matches!(
+            Uniform::new(1.0, 1.0),
+            Err(DistributionError::EmptyInterval { .. })
+        ));
+        assert!(matches!(
+            Gamma::new(-1.0, 1.0),
+            Err(DistributionError::NonPositiveShape { .. })
+        ));
+        assert!(matches!(
+            Gamma::new(1.0, 0.0),
+            Err(DistributionError::NonPositiveScale { .. })
+        ));
+        assert!(matches!(
+            Beta::new(0.0, 1.0, 0.0, 1.0),
+            Err(DistributionError::NonPositiveBetaParameter { .. })
+        ));
+        assert!(matches!(
+            Beta::new(2.0, 1.0, 3.0, 1.0),
+            Err(DistributionError::EmptyInterval { .. })
+        ));
+        assert!(Normal::new(0.0, 1.0).is_ok());
+        assert!(Uniform::new(-1.0, 2.0).is_ok());
+        assert!(Gamma::new(2.0, 3.0).is_ok());
+        assert!(Beta::new(2.0, 3.0, -1.0, 4.0).is_ok());
+    }
+
+    #[test]
+    fn inverse_cdf_inverts_cdf() {
+        let cases: [Distribution; 4] = [
+            Normal::new(2.0, 0.5).unwrap().into(),
+            Uniform::new(-1.0, 3.0).unwrap().into(),
+            Gamma::new(2.5, 1.5).unwrap().into(),
+            Beta::new(2.0, 5.0, 1.0, 3.0).unwrap().into(),
+        ];
+        for d in cases {
+            for p in [0.01, 0.2, 0.5, 0.77, 0.99] {
+                let x = d.inverse_cdf(p).unwrap();
+                assert!((d.cdf(x) - p).abs() < 1e-9, "{} p={p}", d.describe());
+            }
+            assert!(d.inverse_cdf(1.5).is_err());
+        }
+    }
+
+    #[test]
+    fn sample_moments_match_closed_forms() {
+        let cases: [Distribution; 4] = [
+            Normal::new(2.0, 0.5).unwrap().into(),
+            Uniform::new(-1.0, 3.0).unwrap().into(),
+            Gamma::new(2.5, 1.5).unwrap().into(),
+            Beta::new(2.0, 5.0, 1.0, 3.0).unwrap().into(),
+        ];
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
+        let n = 200_000;
+        for d in cases {
+            let (mut s, mut s2) = (0.0, 0.0);
+            for _ in 0..n {
+                let x = d.sample(&mut rng);
+                s += x;
+                s2 += x * x;
+            }
+            let mean = s / n as f64;
+            let var = s2 / n as f64 - mean * mean;
+            // 5 standard errors of the sample mean.
+            let se = (d.variance() / n as f64).sqrt();
+            assert!((mean - d.mean()).abs() < 5.0 * se, "{}", d.describe());
+            assert!((var / d.variance() - 1.0).abs() < 0.02, "{}", d.describe());
+        }
+    }
+
+    #[test]
+    fn affine_map_round_trips() {
+        let d: Distribution = Beta::new(2.0, 3.0, -1.0, 4.0).unwrap().into();
+        for x in [-0.5, 0.0, 3.9] {
+            assert!((d.from_standard(d.to_standard(x)) - x).abs() < 1e-14);
+        }
+    }
+}
