@@ -322,7 +322,7 @@ impl Distribution {
             Distribution::Normal(n) => {
                 let z: f64 = rand_distr::StandardNormal.sample(rng);
                 n.mean + n.std * z
-            },
+            }
             Distribution::Uniform(u) => {
                 let v: f64 = rand_distr::StandardUniform.sample(rng);
                 u.low + v * (u.high - u.low)

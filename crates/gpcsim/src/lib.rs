@@ -9,7 +9,12 @@
 //! [`galerkin`], [`collocation`] or [`montecarlo`]; the first two give a [`pce::Pce`] trajectory,
 //! whose statistics and Sobol' indices come from [`pce`].
 
+pub mod basis;
 pub mod distribution;
 pub mod family;
+pub mod pce;
+pub mod quadrature;
+pub mod stats;
 pub mod system;
+pub mod tensor;
 pub mod tolerance;

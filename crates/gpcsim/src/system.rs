@@ -454,7 +454,10 @@ impl System {
     }
     /// Whether every initial value and rate is polynomial (Galerkin is then exact).
     pub fn is_polynomial(&self) -> bool {
-        self.initial.iter().chain(&self.rates).all(Expression::is_polynomial)
+        self.initial
+            .iter()
+            .chain(&self.rates)
+            .all(Expression::is_polynomial)
     }
     /// Initial states for given input values.
     pub fn initial_values(&self, inputs: &[f64], out: &mut [f64]) {

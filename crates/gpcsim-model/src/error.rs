@@ -1,0 +1,272 @@
+//! Errors of model files: where (file, table, key) and what, displayed on one line.
+
+use crate::expr::{ExprErrorKind, Function};
+use gpcsim::distribution::DistributionError;
+use gpcsim::system::TimeGridError;
+use std::fmt;
+
+/// A model file was refused. Displays as one line: file, table and key, then the problem, e.g.
+/// `models/x.toml: [[state]] "y" key rate: unknown name "kk" at column 2 of "-kk*y"`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelError {
+    /// The file label given to [`crate::parse`] (the path for [`crate::load`]).
+    pub file: String,
+    pub location: Location,
+    pub kind: ModelErrorKind,
+}
+
+impl fmt::Display for ModelError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.location.table == Table::File {
+            write!(f, "{}: {}", self.file, self.kind)
+        } else {
+            write!(f, "{}: {}: {}", self.file, self.location, self.kind)
+        }
+    }
+}
+
+impl std::error::Error for ModelError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match &self.kind {
+            ModelErrorKind::Distribution { error } => Some(error),
+            ModelErrorKind::TimeGrid { error } => Some(error),
+            _ => None,
+        }
+    }
+}
+
+/// A table of a model file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Table {
+    /// The file as a whole (reading it, TOML syntax).
+    File,
+    /// The top-level keys (`name`, ...).
+    Root,
+    Time,
+    Constants,
+    Let,
+    /// The `index`-th (0-based) `[[input]]`, with its name once known.
+    Input {
+        index: usize,
+        name: Option<String>,
+    },
+    /// The `index`-th (0-based) `[[state]]`, with its name once known.
+    State {
+        index: usize,
+        name: Option<String>,
+    },
+}
+
+impl fmt::Display for Table {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let entry = |f: &mut fmt::Formatter<'_>, table: &str, index: usize, name: &Option<String>| {
+            match name {
+                Some(name) => write!(f, "[[{table}]] \"{name}\""),
+                None => write!(f, "[[{table}]] #{}", index + 1),
+            }
+        };
+        match self {
+            Table::File => f.write_str("file"),
+            Table::Root => f.write_str("top level"),
+            Table::Time => f.write_str("[time]"),
+            Table::Constants => f.write_str("[constants]"),
+            Table::Let => f.write_str("[let]"),
+            Table::Input { index, name } => entry(f, "input", *index, name),
+            Table::State { index, name } => entry(f, "state", *index, name),
+        }
+    }
+}
+
+/// A table and, where the problem is in one value, its key.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Location {
+    pub table: Table,
+    pub key: Option<String>,
+}
+
+impl Location {
+    pub fn table(table: Table) -> Self {
+        Self { table, key: None }
+    }
+    pub fn key(table: Table, key: impl Into<String>) -> Self {
+        Self {
+            table,
+            key: Some(key.into()),
+        }
+    }
+}
+
+impl fmt::Display for Location {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match &self.key {
+            Some(key) => write!(f, "{} key {key}", self.table),
+            None => write!(f, "{}", self.table),
+        }
+    }
+}
+
+/// What a name stands for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NameRole {
+    Time,
+    Constant,
+    Input,
+    Let,
+    State,
+}
+
+impl fmt::Display for NameRole {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            NameRole::Time => "time",
+            NameRole::Constant => "constant",
+            NameRole::Input => "input",
+            NameRole::Let => "let",
+            NameRole::State => "state",
+        })
+    }
+}
+
+/// Where an expression stands, which decides the names it may use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Context {
+    /// A `[constants]` value: numbers and earlier constants.
+    Constant,
+    /// A distribution parameter or a `[time]` value: constants.
+    Parameter,
+    /// A state's `initial`: constants and inputs.
+    Initial,
+    /// A `[let]` value or a state's `rate`: everything.
+    Rate,
+}
+
+impl fmt::Display for Context {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Context::Constant => "a constant (allowed: numbers and earlier constants)",
+            Context::Parameter => "a parameter (allowed: numbers and constants)",
+            Context::Initial => "an initial value (allowed: numbers, constants and inputs)",
+            Context::Rate => "a rate",
+        })
+    }
+}
+
+/// What is wrong in an expression, beyond its syntax.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ExpressionProblem {
+    /// The text does not parse.
+    #[error("{0}")]
+    Syntax(ExprErrorKind),
+    #[error("unknown name \"{name}\"")]
+    UnknownName { name: String },
+    #[error("{role} \"{name}\" is not allowed in {context}")]
+    NotAllowed {
+        name: String,
+        role: NameRole,
+        context: Context,
+    },
+    #[error("constant \"{name}\" is used before its definition (constants are evaluated in file order)")]
+    UsedBeforeDefinition { name: String },
+    #[error(
+        "the exponent of an uncertain quantity must be a constant integer, got {}",
+        exponent.map_or_else(|| "a non-constant exponent".to_string(), |e| e.to_string())
+    )]
+    NonIntegerExponent { exponent: Option<f64> },
+    #[error("exponent {exponent} of an uncertain quantity exceeds the limit {limit}")]
+    ExponentTooLarge { exponent: f64, limit: u32 },
+    #[error("division by zero")]
+    DivisionByZero,
+    #[error("constant subexpression evaluates to {value}")]
+    NotFinite { value: f64 },
+    #[error("expanding gives more than {limit} terms")]
+    TooManyTerms { limit: usize },
+    #[error("expanding gives a polynomial degree above {limit}")]
+    DegreeTooHigh { limit: u32 },
+    #[error("expression (with its lets substituted) is too large: {what} above {limit}")]
+    TooLarge { what: &'static str, limit: u64 },
+}
+
+impl From<ExprErrorKind> for ExpressionProblem {
+    fn from(kind: ExprErrorKind) -> Self {
+        match kind {
+            ExprErrorKind::UnknownName { name } => ExpressionProblem::UnknownName { name },
+            other => ExpressionProblem::Syntax(other),
+        }
+    }
+}
+
+/// Quotes an expression's text on one line.
+fn quoted(text: &str) -> String {
+    format!("\"{}\"", text.escape_debug())
+}
+
+/// One line: no line breaks from a wrapped message.
+fn one_line(message: &str) -> String {
+    message.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// What is wrong with a model file.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelErrorKind {
+    #[error("cannot read file: {}", one_line(message))]
+    Io { message: String },
+    #[error("TOML syntax error at line {line}, column {column}: {}", one_line(message))]
+    TomlSyntax {
+        line: usize,
+        column: usize,
+        message: String,
+    },
+    /// A problem located in an expression: `column` is 1-based, in characters of `text`.
+    #[error("{problem} at column {column} of {}", quoted(text))]
+    Expression {
+        text: String,
+        column: usize,
+        problem: ExpressionProblem,
+    },
+    #[error("lets form a cycle: {}", cycle.join(" -> "))]
+    LetCycle { cycle: Vec<String> },
+    #[error("missing key {key}")]
+    MissingKey { key: &'static str },
+    #[error("unknown key \"{key}\" (allowed: {})", allowed.join(", "))]
+    UnknownKey {
+        key: String,
+        allowed: &'static [&'static str],
+    },
+    #[error("expected {expected}, found {found}")]
+    WrongType {
+        expected: &'static str,
+        found: &'static str,
+    },
+    #[error("value {value} is not a finite number")]
+    NotFinite { value: f64 },
+    #[error("name \"{name}\" is already used by a {first}")]
+    DuplicateName { name: String, first: NameRole },
+    #[error("name \"{name}\" is reserved ({})", reserved_reason(name))]
+    ReservedName { name: String },
+    #[error("\"{name}\" is not a valid name (letters, digits and '_', not starting with a digit)")]
+    InvalidName { name: String },
+    #[error(
+        "model name \"{name}\" must be non-empty and use only letters, digits, '-', '_' and '.' (not first)"
+    )]
+    InvalidModelName { name: String },
+    #[error("unknown distribution \"{name}\" (known: normal, uniform, gamma, beta)")]
+    UnknownDistribution { name: String },
+    #[error("invalid distribution parameters: {error}")]
+    Distribution { error: DistributionError },
+    #[error("unknown method \"{name}\" (known: euler, rk4)")]
+    UnknownMethod { name: String },
+    #[error("record_every must be a positive integer, got {value}")]
+    InvalidRecordEvery { value: i64 },
+    #[error("bad time grid: {error}")]
+    TimeGrid { error: TimeGridError },
+    #[error("the model has no states (add at least one [[state]])")]
+    NoStates,
+}
+
+fn reserved_reason(name: &str) -> &'static str {
+    if Function::from_name(name).is_some() {
+        "a function name"
+    } else {
+        "the time variable"
+    }
+}

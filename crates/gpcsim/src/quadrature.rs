@@ -1,0 +1,504 @@
+//! Gauss quadrature by Golub–Welsch, from a family's recurrence; tensor-product rules.
+//!
+//! The $n$-point Gauss rule of a probability measure $\mu$ has as nodes the eigenvalues of the
+//! Jacobi matrix
+//! $$ J_n = \begin{pmatrix} \alpha_0 & \sqrt{\beta_1} & & \\ \sqrt{\beta_1} & \alpha_1 & \ddots & \\
+//!   & \ddots & \ddots & \sqrt{\beta_{n-1}} \\ & & \sqrt{\beta_{n-1}} & \alpha_{n-1} \end{pmatrix}$$
+//! and as weights $w_i = \beta_0\, v_{i,0}^2$, with $v_{i,0}$ the first component of the $i$-th
+//! normalized eigenvector. The rule integrates every polynomial of degree $\le 2n-1$ exactly.
+//!
+//! [`golub_welsch`] is an implicit QL iteration with Wilkinson shifts that carries only the first
+//! row of the accumulated rotations, $O(n^2)$ in all. [`GaussRule::new`] then polishes each node
+//! with a Newton step on $\varphi_n$ and recomputes each weight from the Christoffel function
+//! $w_i = 1/\sum_{k<n}\varphi_k(x_i)^2$ (an identity for Gauss rules), which keeps full *relative*
+//! accuracy in the tiny weights at the ends of Hermite and Laguerre rules, where squared
+//! eigenvector components only have absolute accuracy.
+//!
+//! ## Reference
+//! G. H. Golub, J. H. Welsch, *Calculation of Gauss quadrature rules*, Math. Comp. 23 (1969)
+//! 221–230; W. Gautschi, *Orthogonal Polynomials: Computation and Approximation*, §3.1.1.
+
+use crate::family::{Family, Recurrence};
+
+/// Why a rule could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum QuadratureError {
+    #[error("a Gauss rule needs at least one point")]
+    ZeroPoints,
+    #[error("recurrence has {got} coefficients, the {points}-point rule needs {points}")]
+    ShortRecurrence { got: usize, points: usize },
+    #[error("QL iteration did not converge for eigenvalue {index} in {iterations} iterations")]
+    NoConvergence { index: usize, iterations: usize },
+    #[error("a tensor rule of {points} points is too large (limit {limit})")]
+    TooLarge { points: u128, limit: usize },
+}
+
+/// Eigenvalues (ascending) and squared first eigenvector components of the Jacobi matrix of
+/// `rec` of size `n`, times $\beta_0$: the raw Golub–Welsch nodes and weights.
+pub fn golub_welsch(rec: &Recurrence, n: usize) -> Result<(Vec<f64>, Vec<f64>), QuadratureError> {
+    if n == 0 {
+        return Err(QuadratureError::ZeroPoints);
+    }
+    if rec.alpha.len() < n || rec.beta.len() < n {
+        return Err(QuadratureError::ShortRecurrence {
+            got: rec.alpha.len().min(rec.beta.len()),
+            points: n,
+        });
+    }
+    let mut d = rec.alpha[..n].to_vec();
+    // e[i] couples d[i] and d[i+1]; e[n-1] = 0.
+    let mut e: Vec<f64> = (1..n).map(|k| rec.beta[k].sqrt()).chain([0.0]).collect();
+    // First row of the accumulated orthogonal transformation.
+    let mut z = vec![0.0; n];
+    z[0] = 1.0;
+    const MAX_ITERATIONS: usize = 60;
+    for l in 0..n {
+        let mut iterations = 0;
+        loop {
+            let mut m = l;
+            while m + 1 < n {
+                let dd = d[m].abs() + d[m + 1].abs();
+                if e[m].abs() <= f64::EPSILON * dd {
+                    break;
+                }
+                m += 1;
+            }
+            if m == l {
+                break;
+            }
+            iterations += 1;
+            if iterations > MAX_ITERATIONS {
+                return Err(QuadratureError::NoConvergence {
+                    index: l,
+                    iterations,
+                });
+            }
+            // Wilkinson shift from the leading 2x2 block.
+            let mut g = (d[l + 1] - d[l]) / (2.0 * e[l]);
+            let mut r = g.hypot(1.0);
+            g = d[m] - d[l] + e[l] / (g + r.copysign(g));
+            let (mut s, mut c, mut p) = (1.0, 1.0, 0.0);
+            let mut deflated = false;
+            for i in (l..m).rev() {
+                let f = s * e[i];
+                let b = c * e[i];
+                r = f.hypot(g);
+                e[i + 1] = r;
+                if r == 0.0 {
+                    // Underflow: the matrix splits; recover and restart this eigenvalue.
+                    d[i + 1] -= p;
+                    e[m] = 0.0;
+                    deflated = true;
+                    break;
+                }
+                s = f / r;
+                c = g / r;
+                g = d[i + 1] - p;
+                r = (d[i] - g) * s + 2.0 * c * b;
+                p = s * r;
+                d[i + 1] = g + p;
+                g = c * r - b;
+                let zf = z[i + 1];
+                z[i + 1] = s * z[i] + c * zf;
+                z[i] = c * z[i] - s * zf;
+            }
+            if deflated {
+                continue;
+            }
+            d[l] -= p;
+            e[l] = g;
+            e[m] = 0.0;
+        }
+    }
+    let mut pairs: Vec<(f64, f64)> = d
+        .into_iter()
+        .zip(z)
+        .map(|(x, v)| (x, rec.beta[0] * v * v))
+        .collect();
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(pairs.into_iter().unzip())
+}
+
+/// A one-dimensional Gauss rule for a family's probability measure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GaussRule {
+    pub family: Family,
+    /// Nodes, ascending.
+    pub nodes: Vec<f64>,
+    /// Weights, positive, summing to 1.
+    pub weights: Vec<f64>,
+}
+
+impl GaussRule {
+    /// The `n`-point Gauss rule of `family`: Golub–Welsch, then Newton polish and Christoffel weights.
+    ///
+    /// ```
+    /// use gpcsim::{family::Family, quadrature::GaussRule};
+    /// let rule = GaussRule::new(Family::Hermite, 3).unwrap();
+    /// // nodes 0, ±√3 with weights 2/3, 1/6 for N(0, 1)
+    /// assert!((rule.nodes[2] - 3f64.sqrt()).abs() < 1e-14);
+    /// assert!((rule.weights[1] - 2.0 / 3.0).abs() < 1e-14);
+    /// ```
+    pub fn new(family: Family, n: usize) -> Result<Self, QuadratureError> {
+        let rec = family.recurrence(n + 1);
+        let (mut nodes, raw_weights) = golub_welsch(&rec, n)?;
+        let mut phi = vec![0.0; n + 1];
+        let mut weights = Vec::with_capacity(n);
+        for (x, &raw) in nodes.iter_mut().zip(&raw_weights) {
+            // One Newton step on phi_n; phi_n' from differentiating the recurrence.
+            let (value, derivative) = orthonormal_and_derivative(&family, *x, n);
+            if derivative != 0.0 && derivative.is_finite() && value.is_finite() {
+                let step = value / derivative;
+                if step.abs() <= 1e-6 * (1.0 + x.abs()) {
+                    *x -= step;
+                }
+            }
+            family.orthonormal_into(*x, &mut phi);
+            let christoffel: f64 = phi[..n].iter().map(|v| v * v).sum();
+            let w = 1.0 / christoffel;
+            weights.push(if w.is_finite() && w > 0.0 { w } else { raw });
+        }
+        if family.is_symmetric() {
+            symmetrize(&mut nodes, &mut weights);
+        }
+        Ok(Self {
+            family,
+            nodes,
+            weights,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+
+    /// $\sum_i w_i f(x_i)$.
+    pub fn integrate(&self, f: impl Fn(f64) -> f64) -> f64 {
+        self.nodes
+            .iter()
+            .zip(&self.weights)
+            .map(|(&x, &w)| w * f(x))
+            .sum()
+    }
+
+    /// The number of points that integrates degree `degree` exactly: $\lceil(\text{degree}+1)/2\rceil$.
+    pub fn points_for_degree(degree: usize) -> usize {
+        degree / 2 + 1
+    }
+}
+
+/// $\varphi_n(x)$ and $\varphi_n'(x)$ by the recurrence and its derivative.
+fn orthonormal_and_derivative(family: &Family, x: f64, n: usize) -> (f64, f64) {
+    let (mut p_prev, mut p) = (0.0, 1.0);
+    let (mut d_prev, mut d) = (0.0, 0.0);
+    let mut sb_prev = 0.0;
+    for k in 0..n {
+        let sb = family.beta(k + 1).sqrt();
+        let a = family.alpha(k);
+        let p_next = ((x - a) * p - sb_prev * p_prev) / sb;
+        let d_next = (p + (x - a) * d - sb_prev * d_prev) / sb;
+        p_prev = p;
+        p = p_next;
+        d_prev = d;
+        d = d_next;
+        sb_prev = sb;
+    }
+    (p, d)
+}
+
+/// Makes nodes exactly antisymmetric and weights symmetric (structure of a symmetric measure).
+fn symmetrize(nodes: &mut [f64], weights: &mut [f64]) {
+    let n = nodes.len();
+    for i in 0..n / 2 {
+        let j = n - 1 - i;
+        let x = 0.5 * (nodes[j] - nodes[i]);
+        let w = 0.5 * (weights[i] + weights[j]);
+        nodes[i] = -x;
+        nodes[j] = x;
+        weights[i] = w;
+        weights[j] = w;
+    }
+    if n % 2 == 1 {
+        nodes[n / 2] = 0.0;
+    }
+}
+
+/// A tensor-product rule $\bigotimes_d$ GaussRule$_d$ in several dimensions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TensorRule {
+    /// Node coordinates, node-major: node `q` is `nodes[q*dims..(q+1)*dims]`.
+    pub nodes: Vec<f64>,
+    pub weights: Vec<f64>,
+    pub dims: usize,
+}
+
+impl TensorRule {
+    /// Refuses rules with more than this many points unless built with [`TensorRule::with_limit`].
+    pub const DEFAULT_LIMIT: usize = 50_000_000;
+
+    /// The tensor product of `rules` (dimension 0 varies slowest).
+    pub fn new(rules: &[GaussRule]) -> Result<Self, QuadratureError> {
+        Self::with_limit(rules, Self::DEFAULT_LIMIT)
+    }
+
+    pub fn with_limit(rules: &[GaussRule], limit: usize) -> Result<Self, QuadratureError> {
+        let points: u128 = rules.iter().map(|r| r.len() as u128).product();
+        if points > limit as u128 {
+            return Err(QuadratureError::TooLarge { points, limit });
+        }
+        let dims = rules.len();
+        let total = points as usize;
+        let mut nodes = Vec::with_capacity(total * dims);
+        let mut weights = Vec::with_capacity(total);
+        let mut counter = vec![0usize; dims];
+        for _ in 0..total {
+            let mut w = 1.0;
+            for (d, r) in rules.iter().enumerate() {
+                nodes.push(r.nodes[counter[d]]);
+                w *= r.weights[counter[d]];
+            }
+            weights.push(w);
+            for d in (0..dims).rev() {
+                counter[d] += 1;
+                if counter[d] < rules[d].len() {
+                    break;
+                }
+                counter[d] = 0;
+            }
+        }
+        Ok(Self {
+            nodes,
+            weights,
+            dims,
+        })
+    }
+
+    /// The same number of points in every dimension of `families`.
+    pub fn isotropic(families: &[Family], points: usize) -> Result<Self, QuadratureError> {
+        let rules = families
+            .iter()
+            .map(|&f| GaussRule::new(f, points))
+            .collect::<Result<Vec<_>, _>>()?;
+        Self::new(&rules)
+    }
+
+    pub fn len(&self) -> usize {
+        self.weights.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.weights.is_empty()
+    }
+    pub fn node(&self, q: usize) -> &[f64] {
+        &self.nodes[q * self.dims..(q + 1) * self.dims]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tolerance::{QUADRATURE_TABLE, WEIGHT_SUM};
+
+    fn families() -> Vec<Family> {
+        vec![
+            Family::Hermite,
+            Family::Legendre,
+            Family::laguerre(0.0).unwrap(),
+            Family::laguerre(1.5).unwrap(),
+            Family::jacobi(0.5, -0.3).unwrap(),
+            Family::jacobi(2.0, 2.0).unwrap(),
+        ]
+    }
+
+    /// Moments $E[\xi^k]$ of each standard measure in closed form.
+    fn moment(f: Family, k: i32) -> f64 {
+        match f {
+            Family::Hermite => {
+                if k % 2 == 1 {
+                    0.0
+                } else {
+                    (1..k).step_by(2).map(f64::from).product()
+                }
+            }
+            Family::Legendre => {
+                if k % 2 == 1 {
+                    0.0
+                } else {
+                    1.0 / f64::from(k + 1)
+                }
+            }
+            // E[X^k] for Gamma(alpha+1, 1) = (alpha+1)(alpha+2)...(alpha+k)
+            Family::Laguerre { alpha } => (1..=k).map(|j| alpha + f64::from(j)).product(),
+            Family::Jacobi { .. } => unreachable!("checked against dense quadrature instead"),
+        }
+    }
+
+    #[test]
+    fn rule_is_exact_to_degree_2n_minus_1() {
+        for f in families() {
+            if matches!(f, Family::Jacobi { .. }) {
+                continue;
+            }
+            for n in 1..=12 {
+                let rule = GaussRule::new(f, n).unwrap();
+                for k in 0..(2 * n as i32) {
+                    let q = rule.integrate(|x| x.powi(k));
+                    let exact = moment(f, k);
+                    let scale = moment(f, k + k % 2).abs().max(1.0);
+                    assert!(
+                        (q - exact).abs() <= 1e-13 * scale,
+                        "{f:?} n={n} k={k}: {q} vs {exact}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn orthonormality_holds_under_the_rule() {
+        for f in families() {
+            let p = 8;
+            let rule = GaussRule::new(f, p + 1).unwrap();
+            for a in 0..=p {
+                for b in 0..=p {
+                    let g = rule.integrate(|x| {
+                        let v = f.orthonormal(x, p);
+                        v[a] * v[b]
+                    });
+                    let expected = if a == b { 1.0 } else { 0.0 };
+                    assert!((g - expected).abs() < 1e-12, "{f:?} {a} {b}: {g}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn closed_form_small_rules() {
+        // Gauss–Legendre n = 5 (weights for dx/2): x = ±(1/3)√(5 ± 2√(10/7)), w = (322 ± 13√70)/1800.
+        let r = GaussRule::new(Family::Legendre, 5).unwrap();
+        let x1 = (5.0 - 2.0 * (10.0f64 / 7.0).sqrt()).sqrt() / 3.0;
+        let x2 = (5.0 + 2.0 * (10.0f64 / 7.0).sqrt()).sqrt() / 3.0;
+        let w1 = (322.0 + 13.0 * 70f64.sqrt()) / 1800.0;
+        let w2 = (322.0 - 13.0 * 70f64.sqrt()) / 1800.0;
+        let expect = [
+            (-x2, w2),
+            (-x1, w1),
+            (0.0, 128.0 / 450.0),
+            (x1, w1),
+            (x2, w2),
+        ];
+        for (i, (x, w)) in expect.iter().enumerate() {
+            assert!((r.nodes[i] - x).abs() <= QUADRATURE_TABLE * x.abs().max(1e-300) + 1e-16);
+            assert!((r.weights[i] - w).abs() <= QUADRATURE_TABLE * w);
+        }
+        // Gauss–Hermite (probabilists') n = 4: x = ±√(3 ∓ √6), w = 1/(4(3 ∓ √6)).
+        let r = GaussRule::new(Family::Hermite, 4).unwrap();
+        let s6 = 6f64.sqrt();
+        let expect = [
+            (-(3.0 + s6).sqrt(), 1.0 / (4.0 * (3.0 + s6))),
+            (-(3.0 - s6).sqrt(), 1.0 / (4.0 * (3.0 - s6))),
+            ((3.0 - s6).sqrt(), 1.0 / (4.0 * (3.0 - s6))),
+            ((3.0 + s6).sqrt(), 1.0 / (4.0 * (3.0 + s6))),
+        ];
+        for (i, (x, w)) in expect.iter().enumerate() {
+            assert!((r.nodes[i] - x).abs() <= QUADRATURE_TABLE * x.abs());
+            assert!((r.weights[i] - w).abs() <= QUADRATURE_TABLE * w);
+        }
+    }
+
+    #[test]
+    fn stable_to_200_points() {
+        for f in families() {
+            for n in [50, 100, 200] {
+                if matches!(f, Family::Laguerre { .. }) && n > 150 {
+                    // The 200-point Laguerre rule's last weights are near e^-780 ~ 1e-339,
+                    // below the smallest double: positivity is not representable there.
+                    continue;
+                }
+                let r = GaussRule::new(f, n).unwrap();
+                let (lo, hi) = f.support();
+                assert!(r.weights.iter().all(|&w| w > 0.0), "{f:?} n={n}");
+                assert!(r.nodes.iter().all(|&x| x > lo && x < hi), "{f:?} n={n}");
+                assert!(r.nodes.windows(2).all(|w| w[0] < w[1]), "{f:?} n={n}");
+                let sum: f64 = r.weights.iter().sum();
+                assert!((sum - 1.0).abs() < WEIGHT_SUM, "{f:?} n={n}: {sum}");
+            }
+        }
+    }
+
+    #[test]
+    fn eigensolver_matches_dense_solver() {
+        for f in families() {
+            for n in [1, 2, 7, 40] {
+                let rec = f.recurrence(n);
+                let (nodes, weights) = golub_welsch(&rec, n).unwrap();
+                let mut j = nalgebra::DMatrix::<f64>::zeros(n, n);
+                for k in 0..n {
+                    j[(k, k)] = rec.alpha[k];
+                    if k + 1 < n {
+                        let s = rec.beta[k + 1].sqrt();
+                        j[(k, k + 1)] = s;
+                        j[(k + 1, k)] = s;
+                    }
+                }
+                let eig = j.symmetric_eigen();
+                let mut dense: Vec<(f64, f64)> = (0..n)
+                    .map(|i| (eig.eigenvalues[i], eig.eigenvectors[(0, i)].powi(2)))
+                    .collect();
+                dense.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let scale = nodes.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+                for i in 0..n {
+                    assert!((nodes[i] - dense[i].0).abs() < 1e-12 * scale, "{f:?} n={n}");
+                    assert!((weights[i] - dense[i].1).abs() < 1e-12, "{f:?} n={n}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn polished_weights_agree_with_eigenvector_weights() {
+        for f in families() {
+            let n = 30;
+            let (_, raw) = golub_welsch(&f.recurrence(n), n).unwrap();
+            let r = GaussRule::new(f, n).unwrap();
+            for (a, b) in raw.iter().zip(&r.weights) {
+                assert!((a - b).abs() < 1e-13, "{f:?}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn tensor_rule_integrates_products() {
+        let fams = [
+            Family::Hermite,
+            Family::Legendre,
+            Family::laguerre(1.0).unwrap(),
+        ];
+        let rule = TensorRule::isotropic(&fams, 4).unwrap();
+        assert_eq!(rule.len(), 64);
+        // E[x0^2 x1^2 x2] = 1 * 1/3 * 2
+        let v: f64 = (0..rule.len())
+            .map(|q| {
+                let x = rule.node(q);
+                rule.weights[q] * x[0] * x[0] * x[1] * x[1] * x[2]
+            })
+            .sum();
+        assert!((v - 2.0 / 3.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn zero_points_and_oversized_rules_are_refused() {
+        assert_eq!(
+            GaussRule::new(Family::Hermite, 0),
+            Err(QuadratureError::ZeroPoints)
+        );
+        let r = GaussRule::new(Family::Hermite, 10).unwrap();
+        let rules = vec![r; 9];
+        assert!(matches!(
+            TensorRule::with_limit(&rules, 1000),
+            Err(QuadratureError::TooLarge { .. })
+        ));
+    }
+}
