@@ -12,6 +12,8 @@
 pub mod basis;
 pub mod distribution;
 pub mod family;
+pub mod galerkin;
+pub mod launch;
 pub mod pce;
 pub mod quadrature;
 pub mod stats;

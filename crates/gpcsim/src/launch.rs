@@ -1,0 +1,476 @@
+//! The truck launch model (`shared/spec/launch-model.md`): a four-state reduced-order model of
+//! a pickup truck's propulsion system during a launch in first gear and the torque phase of the
+//! 1-2 upshift, with four Gaussian uncertain inputs $(c, d, u_1, \lambda_C)$.
+//!
+//! $$\begin{aligned}
+//! \dot\omega_e &= k_{11}\tau_e + k_{12}\omega_e^2 + k_{13}\omega_e\omega_s + k_{14}\omega_s^2,\\
+//! \dot\omega_s &= k_{21}\omega_e^2 + k_{22}\omega_e\omega_s + k_{23}\omega_s^2 + k_{24}\tau_C + k_{25}\tau_s,\\
+//! \dot\omega_r &= k_{31}\tau_s + k_{32}\omega_r^2 + k_{33},\\
+//! \dot\tau_s &= c(\omega_s - \omega_r) + d(\dot\omega_s - \dot\omega_r),
+//! \end{aligned}$$
+//! with $\tau_e = u_1 t + u_2$ and $\tau_C = r_C(t - t_\text{shift}) + \lambda_C$ from step
+//! $k_\text{shift} = \operatorname{round}(t_\text{shift}/\Delta t)$ on, 0 before. The lumped
+//! coefficients $k_{ij}$ follow from the physical parameters as the spec derives them.
+//!
+//! ## Reference
+//! The spec follows the structure of a stochastic Galerkin study of a truck launch with a torque
+//! converter and a step-ratio automatic transmission; its numbers are the project's default truck.
+
+use crate::distribution::{Distribution, DistributionError, Normal};
+use crate::system::{
+    Expression, Input, Integrator, Monomial, StateInfo, System, Term, TimeFunction, TimeGrid,
+    TimeGridError,
+};
+
+/// State names, in order.
+pub const STATES: [&str; 4] = ["omega_e", "omega_s", "omega_r", "tau_s"];
+/// State units, for axis labels.
+pub const UNITS: [&str; 4] = ["rad/s", "rad/s", "rad/s", "N·m"];
+/// Uncertain input names, in order.
+pub const INPUTS: [&str; 4] = ["c", "d", "u1", "lambda_c"];
+
+/// Mean and standard deviation of one Gaussian input.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GaussianInput {
+    pub mean: f64,
+    pub std: f64,
+}
+
+/// Every parameter of the spec, with the spec's names and the default truck's values.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+#[allow(non_snake_case)]
+pub struct TruckParams {
+    pub I_e: f64,
+    pub I_t: f64,
+    pub I_out: f64,
+    pub R_1: f64,
+    pub R_2: f64,
+    pub R_fd: f64,
+    pub a0: f64,
+    pub a1: f64,
+    pub a2: f64,
+    pub b0: f64,
+    pub b1: f64,
+    pub b2: f64,
+    pub m: f64,
+    pub r_t: f64,
+    pub I_w: f64,
+    pub rho: f64,
+    pub C_d: f64,
+    pub A_f: f64,
+    pub mu: f64,
+    pub g: f64,
+    pub theta: f64,
+    pub alpha_e: f64,
+    pub u2: f64,
+    pub t_shift: f64,
+    pub r_C: f64,
+    pub t_end: f64,
+    pub dt: f64,
+    /// Initial engine speed (idle).
+    pub omega_e0: f64,
+    pub c: GaussianInput,
+    pub d: GaussianInput,
+    pub u1: GaussianInput,
+    pub lambda_c: GaussianInput,
+}
+
+impl Default for TruckParams {
+    fn default() -> Self {
+        Self {
+            I_e: 0.30,
+            I_t: 0.09,
+            I_out: 1.0,
+            R_1: 4.696,
+            R_2: 2.985,
+            R_fd: 3.55,
+            a0: 4.367e-3,
+            a1: -0.903e-3,
+            a2: -2.085e-3,
+            b0: 8.769e-3,
+            b1: -7.670e-3,
+            b2: -0.183e-3,
+            m: 2700.0,
+            r_t: 0.39,
+            I_w: 6.0,
+            rho: 1.2,
+            C_d: 0.43,
+            A_f: 3.54,
+            mu: 0.012,
+            g: 9.81,
+            theta: 0.0,
+            alpha_e: 0.0,
+            u2: 60.0,
+            t_shift: 2.0,
+            r_C: 700.0,
+            t_end: 2.4,
+            dt: 1e-3,
+            omega_e0: 75.0,
+            c: GaussianInput {
+                mean: 20_000.0,
+                std: 2_000.0,
+            },
+            d: GaussianInput {
+                mean: 150.0,
+                std: 15.0,
+            },
+            u1: GaussianInput {
+                mean: 120.0,
+                std: 24.0,
+            },
+            lambda_c: GaussianInput {
+                mean: 0.0,
+                std: 20.0,
+            },
+        }
+    }
+}
+
+/// Why truck parameters were refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TruckError {
+    #[error("parameter {name} = {value} is not a finite number")]
+    NotFinite { name: &'static str, value: f64 },
+    #[error("parameter {name} = {value} must be > 0")]
+    NotPositive { name: &'static str, value: f64 },
+    #[error("uncertain input {name}: {source}")]
+    Input {
+        name: &'static str,
+        source: DistributionError,
+    },
+    #[error(transparent)]
+    Grid(#[from] TimeGridError),
+}
+
+/// The lumped coefficients $k_{ij}$ of the spec.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Coefficients {
+    pub k11: f64,
+    pub k12: f64,
+    pub k13: f64,
+    pub k14: f64,
+    pub k21: f64,
+    pub k22: f64,
+    pub k23: f64,
+    pub k24: f64,
+    pub k25: f64,
+    pub k31: f64,
+    pub k32: f64,
+    pub k33: f64,
+}
+
+impl TruckParams {
+    /// Checks every number: finite, and positive where the physics requires it.
+    pub fn validate(&self) -> Result<(), TruckError> {
+        let all = [
+            ("I_e", self.I_e),
+            ("I_t", self.I_t),
+            ("I_out", self.I_out),
+            ("R_1", self.R_1),
+            ("R_2", self.R_2),
+            ("R_fd", self.R_fd),
+            ("a0", self.a0),
+            ("a1", self.a1),
+            ("a2", self.a2),
+            ("b0", self.b0),
+            ("b1", self.b1),
+            ("b2", self.b2),
+            ("m", self.m),
+            ("r_t", self.r_t),
+            ("I_w", self.I_w),
+            ("rho", self.rho),
+            ("C_d", self.C_d),
+            ("A_f", self.A_f),
+            ("mu", self.mu),
+            ("g", self.g),
+            ("theta", self.theta),
+            ("alpha_e", self.alpha_e),
+            ("u2", self.u2),
+            ("t_shift", self.t_shift),
+            ("r_C", self.r_C),
+            ("t_end", self.t_end),
+            ("dt", self.dt),
+            ("omega_e0", self.omega_e0),
+        ];
+        for (name, value) in all {
+            if !value.is_finite() {
+                return Err(TruckError::NotFinite { name, value });
+            }
+        }
+        for (name, value) in [
+            ("I_e", self.I_e),
+            ("I_t", self.I_t),
+            ("I_out", self.I_out),
+            ("R_fd", self.R_fd),
+            ("m", self.m),
+            ("r_t", self.r_t),
+            ("t_end", self.t_end),
+            ("dt", self.dt),
+        ] {
+            if value <= 0.0 {
+                return Err(TruckError::NotPositive { name, value });
+            }
+        }
+        for (name, input) in self.inputs() {
+            Normal::new(input.mean, input.std)
+                .map_err(|source| TruckError::Input { name, source })?;
+        }
+        TimeGrid::new(self.t_end, self.dt, Integrator::Euler)?;
+        Ok(())
+    }
+
+    fn inputs(&self) -> [(&'static str, GaussianInput); 4] {
+        [
+            ("c", self.c),
+            ("d", self.d),
+            ("u1", self.u1),
+            ("lambda_c", self.lambda_c),
+        ]
+    }
+
+    /// The step index from which clutch C's ramp is on: round(t_shift / dt).
+    pub fn shift_step(&self) -> usize {
+        (self.t_shift / self.dt).round().max(0.0) as usize
+    }
+
+    /// The spec's lumped coefficients.
+    pub fn coefficients(&self) -> Coefficients {
+        let g_ratio = self.R_1 * self.R_fd;
+        let i_eq = self.I_t * g_ratio * g_ratio + self.I_out;
+        let i_v = self.m * self.r_t * self.r_t + self.I_w;
+        Coefficients {
+            k11: (1.0 - self.alpha_e) / self.I_e,
+            k12: -self.a0 / self.I_e,
+            k13: -self.a1 * g_ratio / self.I_e,
+            k14: -self.a2 * g_ratio * g_ratio / self.I_e,
+            k21: g_ratio * self.b0 / i_eq,
+            k22: g_ratio * g_ratio * self.b1 / i_eq,
+            k23: g_ratio.powi(3) * self.b2 / i_eq,
+            k24: -(self.R_1 - self.R_2) * self.R_fd / i_eq,
+            k25: -1.0 / i_eq,
+            k31: 1.0 / i_v,
+            k32: -0.5 * self.rho * self.C_d * self.A_f * self.r_t.powi(3) / i_v,
+            k33: -self.m * self.g * self.r_t * (self.theta.sin() + self.mu * self.theta.cos())
+                / i_v,
+        }
+    }
+
+    /// The compiled system, integrated with `integrator` on the spec's grid.
+    pub fn system(&self, integrator: Integrator) -> Result<System, TruckError> {
+        self.validate()?;
+        let k = self.coefficients();
+        let grid = TimeGrid::new(self.t_end, self.dt, integrator)?;
+        let k_shift = self.shift_step();
+        let (t_shift, r_c) = (self.t_shift, self.r_C);
+        let time_functions = vec![
+            TimeFunction::new("t", |t, _| t),
+            TimeFunction::new(
+                "r_C (t - t_shift) for k >= round(t_shift/dt)",
+                move |t, step| {
+                    if step >= k_shift {
+                        r_c * (t - t_shift)
+                    } else {
+                        0.0
+                    }
+                },
+            ),
+            TimeFunction::new("1 for k >= round(t_shift/dt)", move |_, step| {
+                if step >= k_shift { 1.0 } else { 0.0 }
+            }),
+        ];
+        const T: usize = 0;
+        const RAMP: usize = 1;
+        const ON: usize = 2;
+        let (we, ws, wr, ts) = (0usize, 1usize, 2usize, 3usize);
+        let (c, d, u1, lam) = (0usize, 1usize, 2usize, 3usize);
+        let one = Monomial::one;
+        let st = |powers: &[(usize, u32)]| Monomial::from_powers(powers.iter().copied());
+        let term = |coefficient: f64,
+                    time_function: Option<usize>,
+                    inputs: Monomial,
+                    states: Monomial| Term {
+            coefficient,
+            time_function,
+            inputs,
+            states,
+        };
+        let omega_e_rate = vec![
+            term(k.k11, Some(T), Monomial::var(u1), one()),
+            term(k.k11 * self.u2, None, one(), one()),
+            term(k.k12, None, one(), st(&[(we, 2)])),
+            term(k.k13, None, one(), st(&[(we, 1), (ws, 1)])),
+            term(k.k14, None, one(), st(&[(ws, 2)])),
+        ];
+        let omega_s_rate = vec![
+            term(k.k21, None, one(), st(&[(we, 2)])),
+            term(k.k22, None, one(), st(&[(we, 1), (ws, 1)])),
+            term(k.k23, None, one(), st(&[(ws, 2)])),
+            term(k.k24, Some(RAMP), one(), one()),
+            term(k.k24, Some(ON), Monomial::var(lam), one()),
+            term(k.k25, None, one(), Monomial::var(ts)),
+        ];
+        let omega_r_rate = vec![
+            term(k.k31, None, one(), Monomial::var(ts)),
+            term(k.k32, None, one(), st(&[(wr, 2)])),
+            term(k.k33, None, one(), one()),
+        ];
+        let mut tau_s_rate = vec![
+            term(1.0, None, Monomial::var(c), Monomial::var(ws)),
+            term(-1.0, None, Monomial::var(c), Monomial::var(wr)),
+        ];
+        let times_d = |t: &Term, sign: f64| Term {
+            coefficient: sign * t.coefficient,
+            time_function: t.time_function,
+            inputs: t.inputs.times(&Monomial::var(d)),
+            states: t.states.clone(),
+        };
+        tau_s_rate.extend(omega_s_rate.iter().map(|t| times_d(t, 1.0)));
+        tau_s_rate.extend(omega_r_rate.iter().map(|t| times_d(t, -1.0)));
+        let poly = |terms: Vec<Term>| Expression {
+            terms,
+            nonpolynomial: Vec::new(),
+        };
+        let inputs = self
+            .inputs()
+            .into_iter()
+            .map(|(name, g)| {
+                Ok(Input {
+                    name: name.to_string(),
+                    distribution: Distribution::Normal(
+                        Normal::new(g.mean, g.std)
+                            .map_err(|source| TruckError::Input { name, source })?,
+                    ),
+                })
+            })
+            .collect::<Result<Vec<_>, TruckError>>()?;
+        let system = System {
+            name: "truck-launch".to_string(),
+            states: STATES
+                .iter()
+                .zip(UNITS)
+                .map(|(n, u)| StateInfo {
+                    name: n.to_string(),
+                    unit: u.to_string(),
+                })
+                .collect(),
+            inputs,
+            time_functions,
+            initial: vec![
+                poly(vec![term(self.omega_e0, None, one(), one())]),
+                poly(Vec::new()),
+                poly(Vec::new()),
+                poly(Vec::new()),
+            ],
+            rates: vec![
+                poly(omega_e_rate),
+                poly(omega_s_rate),
+                poly(omega_r_rate),
+                poly(tau_s_rate),
+            ],
+            grid,
+        };
+        let _ = (c, d, u1, lam);
+        Ok(system)
+    }
+
+    /// The spec's right-hand side written out by hand, for cross-checks and benchmarks.
+    pub fn rhs(&self, t: f64, step: usize, inputs: &[f64; 4], x: &[f64; 4]) -> [f64; 4] {
+        let k = self.coefficients();
+        let [c, d, u1, lam] = *inputs;
+        let [we, ws, wr, ts] = *x;
+        let tau_e = u1 * t + self.u2;
+        let tau_c = if step >= self.shift_step() {
+            self.r_C * (t - self.t_shift) + lam
+        } else {
+            0.0
+        };
+        let dwe = k.k11 * tau_e + k.k12 * we * we + k.k13 * we * ws + k.k14 * ws * ws;
+        let dws = k.k21 * we * we + k.k22 * we * ws + k.k23 * ws * ws + k.k24 * tau_c + k.k25 * ts;
+        let dwr = k.k31 * ts + k.k32 * wr * wr + k.k33;
+        let dts = c * (ws - wr) + d * (dws - dwr);
+        [dwe, dws, dwr, dts]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn compiled_system_matches_the_hand_written_rhs() {
+        let p = TruckParams::default();
+        let sys = p.system(Integrator::Euler).unwrap();
+        sys.validate().unwrap();
+        let samples = [
+            (
+                [19_000.0, 140.0, 100.0, 5.0],
+                [80.0, 10.0, 9.0, 300.0],
+                1.0,
+                1000,
+            ),
+            (
+                [21_000.0, 160.0, 150.0, -15.0],
+                [200.0, 40.0, 39.0, 900.0],
+                2.1,
+                2100,
+            ),
+            (
+                [20_000.0, 150.0, 120.0, 0.0],
+                [75.0, 0.0, 0.0, 0.0],
+                2.0,
+                2000,
+            ),
+        ];
+        for (u, x, t, k) in samples {
+            let expected = p.rhs(t, k, &u, &x);
+            for s in 0..4 {
+                let got = sys.rates[s].eval(&sys.time_functions, t, k, &u, &x);
+                assert!(
+                    (got - expected[s]).abs() <= 1e-12 * expected[s].abs().max(1.0),
+                    "state {s}: {got} vs {}",
+                    expected[s]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn shift_switches_at_the_spec_step() {
+        let p = TruckParams::default();
+        assert_eq!(p.shift_step(), 2000);
+        assert_eq!(
+            TimeGrid::new(p.t_end, p.dt, Integrator::Euler)
+                .unwrap()
+                .steps(),
+            2400
+        );
+    }
+
+    #[test]
+    fn invalid_parameters_are_refused_by_name() {
+        let p = TruckParams {
+            d: GaussianInput {
+                mean: 150.0,
+                std: -1.0,
+            },
+            ..TruckParams::default()
+        };
+        let e = p.validate().unwrap_err();
+        assert!(e.to_string().contains("uncertain input d"), "{e}");
+        let p = TruckParams {
+            dt: 7e-4,
+            ..TruckParams::default()
+        };
+        assert!(matches!(p.validate(), Err(TruckError::Grid(_))));
+        let p = TruckParams {
+            m: f64::NAN,
+            ..TruckParams::default()
+        };
+        assert_eq!(
+            p.validate().unwrap_err().to_string(),
+            "parameter m = NaN is not a finite number"
+        );
+    }
+}
