@@ -1,1 +1,60 @@
-fn main() {}
+//! `gpcsim`: the command-line tool. Argument parsing and I/O only; the numerics live in the
+//! `gpcsim` library.
+
+mod commands;
+mod output;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Uncertainty quantification of ODE systems by generalized polynomial chaos.
+#[derive(Debug, Parser)]
+#[command(name = "gpcsim", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    Quad(commands::quad::QuadArgs),
+    Basis(commands::basis::BasisArgs),
+    Tensor(commands::tensor::TensorArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if matches!(
+                e.kind(),
+                ErrorKind::DisplayHelp
+                    | ErrorKind::DisplayVersion
+                    | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+            ) {
+                let _ = e.print();
+                return if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
+                    ExitCode::from(2)
+                } else {
+                    ExitCode::SUCCESS
+                };
+            }
+            eprintln!("{}", output::one_line(&e.to_string()));
+            return ExitCode::from(2);
+        }
+    };
+    let result = match cli.command {
+        Command::Quad(args) => commands::quad::run(args),
+        Command::Basis(args) => commands::basis::run(args),
+        Command::Tensor(args) => commands::tensor::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let chain: Vec<String> = e.chain().map(|c| c.to_string()).collect();
+            eprintln!("error: {}", output::one_line(&chain.join(": ")));
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -955,33 +955,68 @@ fn quadratic_products<C: FlopCounter>(
     }
     let xi = &*interleaved;
     for chunk in block.pairs.chunks(MAX_FUSED) {
-        let pairs = chunk.len();
-        for (r, &row) in block.rows.iter().enumerate() {
-            let mut diag = [0.0f64; MAX_FUSED];
-            let mut off = [0.0f64; MAX_FUSED];
-            let (ds, de) = (
-                block.diag_start[r] as usize,
-                block.diag_start[r + 1] as usize,
-            );
-            let (os, oe) = (block.off_start[r] as usize, block.off_start[r + 1] as usize);
-            for (&j, &v) in block.diag_j[ds..de].iter().zip(&block.diag_v[ds..de]) {
-                let xj = &xi[j as usize * ns..j as usize * ns + ns];
-                for (p, &(_, a, b)) in chunk.iter().enumerate() {
-                    diag[p] += v * xj[a] * xj[b];
-                }
+        match chunk.len() {
+            1 => fused_rows::<1, C>(block, chunk, xi, ns, products, counter),
+            2 => fused_rows::<2, C>(block, chunk, xi, ns, products, counter),
+            3 => fused_rows::<3, C>(block, chunk, xi, ns, products, counter),
+            4 => fused_rows::<4, C>(block, chunk, xi, ns, products, counter),
+            5 => fused_rows::<5, C>(block, chunk, xi, ns, products, counter),
+            6 => fused_rows::<6, C>(block, chunk, xi, ns, products, counter),
+            7 => fused_rows::<7, C>(block, chunk, xi, ns, products, counter),
+            _ => fused_rows::<8, C>(block, chunk, xi, ns, products, counter),
+        }
+    }
+}
+
+/// `P` products at once, so that the accumulators stay in registers and the loop over pairs unrolls.
+fn fused_rows<const P: usize, C: FlopCounter>(
+    block: &QuadraticBlock,
+    chunk: &[(usize, usize, usize)],
+    xi: &[f64],
+    ns: usize,
+    products: &mut [Vec<f64>],
+    counter: &mut C,
+) {
+    let mut a = [0usize; P];
+    let mut b = [0usize; P];
+    let mut square = [false; P];
+    let mut flops_per_off = 0u64;
+    for p in 0..P {
+        a[p] = chunk[p].1;
+        b[p] = chunk[p].2;
+        square[p] = a[p] == b[p];
+        flops_per_off += if square[p] { 3 } else { 5 };
+    }
+    for (r, &row) in block.rows.iter().enumerate() {
+        let mut diag = [0.0f64; P];
+        let mut off = [0.0f64; P];
+        let (ds, de) = (
+            block.diag_start[r] as usize,
+            block.diag_start[r + 1] as usize,
+        );
+        let (os, oe) = (block.off_start[r] as usize, block.off_start[r + 1] as usize);
+        for (&j, &v) in block.diag_j[ds..de].iter().zip(&block.diag_v[ds..de]) {
+            let xj = &xi[j as usize * ns..j as usize * ns + ns];
+            for p in 0..P {
+                diag[p] += v * xj[a[p]] * xj[b[p]];
             }
-            for (&(j, k), &v) in block.off_jk[os..oe].iter().zip(&block.off_v[os..oe]) {
-                let xj = &xi[j as usize * ns..j as usize * ns + ns];
-                let xk = &xi[k as usize * ns..k as usize * ns + ns];
-                for (p, &(_, a, b)) in chunk.iter().enumerate() {
-                    // (j,k) and (k,j) together; for a square this is 2 v x_j x_k.
-                    off[p] += v * (xj[a] * xk[b] + xk[a] * xj[b]);
-                }
+        }
+        for (&(j, k), &v) in block.off_jk[os..oe].iter().zip(&block.off_v[os..oe]) {
+            let xj = &xi[j as usize * ns..j as usize * ns + ns];
+            let xk = &xi[k as usize * ns..k as usize * ns + ns];
+            for p in 0..P {
+                // (j,k) and (k,j) together: a square doubles once at the end.
+                off[p] += if square[p] {
+                    v * xj[a[p]] * xk[a[p]]
+                } else {
+                    v * (xj[a[p]] * xk[b[p]] + xk[a[p]] * xj[b[p]])
+                };
             }
-            counter.add(pairs as u64 * (3 * (de - ds) as u64 + 5 * (oe - os) as u64 + 1));
-            for (p, &(slot, _, _)) in chunk.iter().enumerate() {
-                products[slot][row as usize] = diag[p] + off[p];
-            }
+        }
+        counter.add(P as u64 * (3 * (de - ds) as u64 + 2) + flops_per_off * (oe - os) as u64);
+        for p in 0..P {
+            let off = if square[p] { 2.0 * off[p] } else { off[p] };
+            products[chunk[p].0][row as usize] = diag[p] + off;
         }
     }
 }

@@ -394,6 +394,183 @@ impl TruckParams {
     }
 }
 
+/// The truck's Galerkin right-hand side written out by hand: the four equations of the spec with
+/// the products of states projected onto degree $p+1$ by one third-order tensor, and the
+/// multiplications by the Gaussian inputs done with the Hermite recurrence
+/// $\xi\,\varphi_n = \sqrt{n+1}\,\varphi_{n+1} + \sqrt{n}\,\varphi_{n-1}$.
+///
+/// An independent second implementation: the compiled [`crate::galerkin::Galerkin`] must agree
+/// with it to rounding, and the benchmark compares their speed.
+#[derive(Debug, Clone)]
+pub struct HandGalerkin {
+    params: TruckParams,
+    k: Coefficients,
+    m: usize,
+    m_ext: usize,
+    /// Products over $B_{p+1}$ rows: (j, k, value) by row.
+    row_start: Vec<u32>,
+    jk: Vec<(u16, u16)>,
+    values: Vec<f64>,
+    /// For each row i of $B_p$ and input dimension d: index of $i + e_d$ in $B_{p+1}$ and of
+    /// $i - e_d$ in $B_p$ (`u32::MAX` if absent), with $\sqrt{i_d+1}$ and $\sqrt{i_d}$.
+    up: Vec<[(u32, f64); 4]>,
+    down: Vec<[(u32, f64); 4]>,
+    products: [Vec<f64>; 4],
+    q: Vec<f64>,
+    lin: Vec<f64>,
+}
+
+impl HandGalerkin {
+    pub fn new(
+        params: &TruckParams,
+        degree: usize,
+    ) -> Result<Self, crate::galerkin::GalerkinError> {
+        use crate::basis::Basis;
+        use crate::family::Family;
+        use crate::tensor::TensorBuilder;
+        let bp = Basis::total_degree(4, degree)?;
+        let be = Basis::total_degree(4, degree + 1)?;
+        let t = TensorBuilder::new(&[Family::Hermite; 4], &[&be, &bp, &bp])?.build();
+        let mut row_start = vec![0u32];
+        let mut jk = Vec::with_capacity(t.nnz());
+        let mut values = Vec::with_capacity(t.nnz());
+        for i in 0..be.len() {
+            for (idx, v) in t.row(i) {
+                jk.push((idx[0] as u16, idx[1] as u16));
+                values.push(v);
+            }
+            row_start.push(values.len() as u32);
+        }
+        let mut up = Vec::with_capacity(bp.len());
+        let mut down = Vec::with_capacity(bp.len());
+        for i in 0..bp.len() {
+            let alpha = bp.multi_index(i).to_vec();
+            let mut u = [(u32::MAX, 0.0); 4];
+            let mut dn = [(u32::MAX, 0.0); 4];
+            for d in 0..4 {
+                let mut a = alpha.clone();
+                a[d] += 1;
+                if let Some(j) = be.index_of(&a) {
+                    u[d] = (j as u32, f64::from(alpha[d] + 1).sqrt());
+                }
+                if alpha[d] > 0 {
+                    let mut a = alpha.clone();
+                    a[d] -= 1;
+                    if let Some(j) = bp.index_of(&a) {
+                        dn[d] = (j as u32, f64::from(alpha[d]).sqrt());
+                    }
+                }
+            }
+            up.push(u);
+            down.push(dn);
+        }
+        let m_ext = be.len();
+        Ok(Self {
+            params: params.clone(),
+            k: params.coefficients(),
+            m: bp.len(),
+            m_ext,
+            row_start,
+            jk,
+            values,
+            up,
+            down,
+            products: std::array::from_fn(|_| vec![0.0; m_ext]),
+            q: vec![0.0; m_ext],
+            lin: vec![0.0; m_ext],
+        })
+    }
+
+    /// Basis size $M$.
+    pub fn terms(&self) -> usize {
+        self.m
+    }
+
+    /// $(\mu + \sigma\xi_d)\,v$ projected onto $B_p$, added into `out` times `scale`.
+    fn add_times_input(
+        &self,
+        d: usize,
+        input: GaussianInput,
+        v: &[f64],
+        scale: f64,
+        out: &mut [f64],
+    ) {
+        for i in 0..self.m {
+            let mut acc = input.mean * v[i];
+            let (j, s) = self.up[i][d];
+            if j != u32::MAX {
+                acc += input.std * s * v[j as usize];
+            }
+            let (j, s) = self.down[i][d];
+            if j != u32::MAX {
+                acc += input.std * s * v[j as usize];
+            }
+            out[i] += scale * acc;
+        }
+    }
+
+    /// The coefficient right-hand side, `x` and `dx` as states × M.
+    pub fn rhs(&mut self, t: f64, step: usize, x: &[f64], dx: &mut [f64]) {
+        let (m, me) = (self.m, self.m_ext);
+        let k = self.k;
+        let p = &self.params;
+        let (we, ws, wr, ts) = (&x[0..m], &x[m..2 * m], &x[2 * m..3 * m], &x[3 * m..4 * m]);
+        let pairs = [(we, we), (we, ws), (ws, ws), (wr, wr)];
+        for (prod, (a, b)) in self.products.iter_mut().zip(pairs) {
+            for (r, out) in prod.iter_mut().enumerate() {
+                let (s, e) = (self.row_start[r] as usize, self.row_start[r + 1] as usize);
+                let mut acc = 0.0;
+                for (&(j, kk), &v) in self.jk[s..e].iter().zip(&self.values[s..e]) {
+                    acc += v * a[j as usize] * b[kk as usize];
+                }
+                *out = acc;
+            }
+        }
+        let [p1, p2, p3, p4] = &self.products;
+        let on = step >= p.shift_step();
+        let ramp = if on { p.r_C * (t - p.t_shift) } else { 0.0 };
+        // u1 = mean + std xi_3: the PCE of u1 t + u2 has entries 0 and 1 + 3.
+        let (dwe, rest) = dx.split_at_mut(m);
+        let (dws, rest) = rest.split_at_mut(m);
+        let (dwr, dts) = rest.split_at_mut(m);
+        for i in 0..m {
+            dwe[i] = k.k12 * p1[i] + k.k13 * p2[i] + k.k14 * p3[i];
+            dws[i] = k.k21 * p1[i] + k.k22 * p2[i] + k.k23 * p3[i] + k.k25 * ts[i];
+            dwr[i] = k.k31 * ts[i] + k.k32 * p4[i];
+        }
+        dwe[0] += k.k11 * (p.u1.mean * t + p.u2);
+        dwe[1 + 2] += k.k11 * p.u1.std * t;
+        dws[0] += k.k24 * (ramp + if on { p.lambda_c.mean } else { 0.0 });
+        if on {
+            dws[1 + 3] += k.k24 * p.lambda_c.std;
+        }
+        dwr[0] += k.k33;
+        // q = dws - dwr on B_{p+1} (linear terms vanish above degree p).
+        for i in 0..me {
+            self.q[i] = (k.k21 - 0.0) * p1[i] + k.k22 * p2[i] + k.k23 * p3[i] - k.k32 * p4[i];
+        }
+        for i in 0..m {
+            self.q[i] += (k.k25 - k.k31) * ts[i];
+        }
+        self.q[0] += k.k24 * ramp - k.k33;
+        if on {
+            self.q[0] += k.k24 * p.lambda_c.mean;
+            self.q[1 + 3] += k.k24 * p.lambda_c.std;
+        }
+        self.lin[..m].copy_from_slice(&ws[..m]);
+        for i in 0..m {
+            self.lin[i] -= wr[i];
+        }
+        self.lin[m..].fill(0.0);
+        dts.fill(0.0);
+        let (q, lin) = (std::mem::take(&mut self.q), std::mem::take(&mut self.lin));
+        self.add_times_input(0, p.c, &lin, 1.0, dts);
+        self.add_times_input(1, p.d, &q, 1.0, dts);
+        self.q = q;
+        self.lin = lin;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

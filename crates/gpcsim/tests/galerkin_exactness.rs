@@ -185,3 +185,23 @@ fn flop_count_matches_the_executed_operations() {
     assert!(a > 0);
     assert_eq!(g.flops_per_step(), a + 2 * g.state_len() as u64);
 }
+
+#[test]
+fn compiled_truck_agrees_with_the_hand_written_one() {
+    let params = TruckParams::default();
+    let sys = params.system(Integrator::Euler).unwrap();
+    for degree in [1, 3, 4] {
+        let g = Galerkin::new(&sys, degree).unwrap();
+        let mut hand = gpcsim::launch::HandGalerkin::new(&params, degree).unwrap();
+        assert_eq!(hand.terms(), g.terms());
+        let x = pseudo_random_state(g.state_len(), g.terms(), &[150.0, 30.0, 30.0, 1000.0]);
+        let mut ws = g.workspace();
+        let mut a = vec![0.0; g.state_len()];
+        let mut b = vec![0.0; g.state_len()];
+        for (t, k) in [(0.5, 500), (2.0, 2000), (2.3, 2300)] {
+            g.rhs(t, k, &x, &mut ws, &mut a);
+            hand.rhs(t, k, &x, &mut b);
+            assert_close(&a, &b, &format!("hand-written degree {degree} t={t}"));
+        }
+    }
+}

@@ -1,0 +1,5 @@
+//! One module per subcommand.
+
+pub mod basis;
+pub mod quad;
+pub mod tensor;

@@ -1,0 +1,37 @@
+//! Terminal and stdout helpers.
+
+use std::io::Write;
+
+/// Folds a multi-line message into one line (clap's usage hints are dropped).
+pub fn one_line(message: &str) -> String {
+    message
+        .lines()
+        .map(str::trim)
+        .filter(|l| {
+            !l.is_empty() && !l.starts_with("Usage:") && !l.starts_with("For more information")
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// Writes CSV rows to stdout, ending quietly if the reader closed the pipe.
+pub fn print_csv(
+    header: &[&str],
+    rows: impl IntoIterator<Item = Vec<String>>,
+) -> anyhow::Result<()> {
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::new(stdout.lock());
+    let result = (|| -> std::io::Result<()> {
+        if !header.is_empty() {
+            writeln!(out, "{}", header.join(","))?;
+        }
+        for row in rows {
+            writeln!(out, "{}", row.join(","))?;
+        }
+        out.flush()
+    })();
+    match result {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => Ok(other?),
+    }
+}
