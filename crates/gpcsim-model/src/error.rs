@@ -2,7 +2,7 @@
 
 use crate::expr::{ExprErrorKind, Function};
 use gpcsim::distribution::DistributionError;
-use gpcsim::system::TimeGridError;
+use gpcsim::system::{SystemError, TimeGridError};
 use std::fmt;
 
 /// A model file was refused. Displays as one line: file, table and key, then the problem, e.g.
@@ -30,6 +30,7 @@ impl std::error::Error for ModelError {
         match &self.kind {
             ModelErrorKind::Distribution { error } => Some(error),
             ModelErrorKind::TimeGrid { error } => Some(error),
+            ModelErrorKind::System { error } => Some(error),
             _ => None,
         }
     }
@@ -59,12 +60,13 @@ pub enum Table {
 
 impl fmt::Display for Table {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let entry = |f: &mut fmt::Formatter<'_>, table: &str, index: usize, name: &Option<String>| {
-            match name {
-                Some(name) => write!(f, "[[{table}]] \"{name}\""),
-                None => write!(f, "[[{table}]] #{}", index + 1),
-            }
-        };
+        let entry =
+            |f: &mut fmt::Formatter<'_>, table: &str, index: usize, name: &Option<String>| {
+                match name {
+                    Some(name) => write!(f, "[[{table}]] \"{name}\""),
+                    None => write!(f, "[[{table}]] #{}", index + 1),
+                }
+            };
         match self {
             Table::File => f.write_str("file"),
             Table::Root => f.write_str("top level"),
@@ -113,6 +115,16 @@ pub enum NameRole {
     Input,
     Let,
     State,
+}
+
+impl NameRole {
+    /// "a constant", "an input", ...
+    pub fn with_article(self) -> String {
+        match self {
+            NameRole::Input => format!("an {self}"),
+            _ => format!("a {self}"),
+        }
+    }
 }
 
 impl fmt::Display for NameRole {
@@ -165,7 +177,9 @@ pub enum ExpressionProblem {
         role: NameRole,
         context: Context,
     },
-    #[error("constant \"{name}\" is used before its definition (constants are evaluated in file order)")]
+    #[error(
+        "constant \"{name}\" is used before its definition (constants are evaluated in file order)"
+    )]
     UsedBeforeDefinition { name: String },
     #[error(
         "the exponent of an uncertain quantity must be a constant integer, got {}",
@@ -210,7 +224,10 @@ fn one_line(message: &str) -> String {
 pub enum ModelErrorKind {
     #[error("cannot read file: {}", one_line(message))]
     Io { message: String },
-    #[error("TOML syntax error at line {line}, column {column}: {}", one_line(message))]
+    #[error(
+        "TOML syntax error at line {line}, column {column}: {}",
+        one_line(message)
+    )]
     TomlSyntax {
         line: usize,
         column: usize,
@@ -239,7 +256,7 @@ pub enum ModelErrorKind {
     },
     #[error("value {value} is not a finite number")]
     NotFinite { value: f64 },
-    #[error("name \"{name}\" is already used by a {first}")]
+    #[error("name \"{name}\" is already used by {}", first.with_article())]
     DuplicateName { name: String, first: NameRole },
     #[error("name \"{name}\" is reserved ({})", reserved_reason(name))]
     ReservedName { name: String },
@@ -261,6 +278,9 @@ pub enum ModelErrorKind {
     TimeGrid { error: TimeGridError },
     #[error("the model has no states (add at least one [[state]])")]
     NoStates,
+    /// The compiled system failed its own validation (a bug of this crate if ever seen).
+    #[error("compiled system is invalid: {error}")]
+    System { error: SystemError },
 }
 
 fn reserved_reason(name: &str) -> &'static str {

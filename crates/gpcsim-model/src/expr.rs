@@ -687,12 +687,7 @@ pub fn parse(text: &str) -> Result<Ast, ExprError> {
 /// assert_eq!(evaluate("max(x, 2) * step(0)", &[("x", 1.0)]).unwrap(), 2.0);
 /// ```
 pub fn evaluate(text: &str, variables: &[(&str, f64)]) -> Result<f64, ExprError> {
-    parse(text)?.eval(&|name| {
-        variables
-            .iter()
-            .find(|(n, _)| *n == name)
-            .map(|&(_, v)| v)
-    })
+    parse(text)?.eval(&|name| variables.iter().find(|(n, _)| *n == name).map(|&(_, v)| v))
 }
 
 /// Whether `name` is a valid name (`[A-Za-z_][A-Za-z0-9_]*`).

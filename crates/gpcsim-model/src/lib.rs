@@ -1,0 +1,204 @@
+//! # gpcsim-model
+//!
+//! Model files in TOML, compiled into the engine's [`gpcsim::system::System`].
+//!
+//! ## File format
+//!
+//! ```toml
+//! name = "decay"                  # used in output paths and titles: letters, digits, - _ .
+//!
+//! [time]
+//! t_end = 1.0
+//! dt = 1e-3                        # must give a whole number of steps
+//! method = "euler"                 # or "rk4"
+//! record_every = 1                 # optional: keep every n-th step in the outputs
+//!
+//! [constants]                      # numbers, or expressions of earlier constants
+//! y0 = 1.0
+//!
+//! [[input]]                        # independent uncertain inputs, in this order
+//! name = "k"
+//! distribution = "uniform"         # normal: mean, std | uniform: low, high
+//! low = 0.0                        # gamma: shape, scale | beta: alpha, beta, low, high
+//! high = 1.0
+//!
+//! [let]                            # named expressions, substituted where used; may use t,
+//! rate_scale = "1.0"               # constants, inputs, states and other lets; no cycles
+//!
+//! [[state]]                        # states, in this order
+//! name = "y"
+//! initial = "y0"                   # number, or expression of constants and inputs
+//! rate = "-k*y*rate_scale"         # expression of t, constants, inputs, states, lets
+//! unit = "m"                       # optional, for axis labels
+//! ```
+//!
+//! Required: `name`, `[time]` with `t_end`, `dt` and `method`, and at least one `[[state]]`
+//! with `name`, `initial` and `rate`; each input needs `name`, `distribution` and that
+//! distribution's parameters. Every table refuses unknown keys. Distribution parameters and
+//! `[time]` values may be numbers or expressions of constants. Constants, inputs, lets and
+//! states share one namespace; `t` and the function names are reserved. Lets may refer to each
+//! other in any order as long as they form no cycle.
+//!
+//! ## Expressions
+//!
+//! The grammar is in [`expr`]: numbers, names, `+ - * /`, `^`, unary minus, parentheses and the
+//! functions `exp log sqrt sin cos tanh abs min max step`.
+//!
+//! ## Compilation into a [`System`]
+//!
+//! A quantity is *uncertain* when it depends on an input or a state (directly or through a
+//! let), *deterministic* otherwise; a deterministic quantity is *constant* unless it uses `t`.
+//!
+//! 1. **Folding.** Every constant subexpression is evaluated to a number (`sin(theta)`,
+//!    `R_1*R_fd`, `2^3`). A constant that is not finite (`log(0)`, `1e200^2`) and a division by
+//!    a constant zero are errors.
+//! 2. **Expansion.** Each rate and initial value is multiplied out into a sum of products
+//!    $c \cdot g(t) \cdot u^a \cdot x^b \cdot h$: `+`, `-`, `*`, unary minus and
+//!    `(...)^n` for a constant integer $0 \le n \le 100$ are expanded; lets are expanded once
+//!    and substituted. Products of any number of uncertain factors stay polynomial
+//!    (`d*omega_e*omega_s` is input monomial $d$ times state monomial $\omega_e\omega_s$).
+//! 3. **Time factors.** A deterministic subexpression that uses `t` is kept whole, except that
+//!    products, quotients and integer powers of such factors are taken apart: `700*(t - 2)`
+//!    becomes coefficient 700 times the factor `t - 2`, `1/t` the factor `t^(-1)`. The product
+//!    of the factors of a term is its [`TimeFunction`](gpcsim::system::TimeFunction), shared
+//!    by every term with the same factors (so `step(t - 2)` is one function however often it
+//!    appears). Time functions depend on `t` only, not on the step index.
+//! 4. **Non-polynomial factors.** A function of an uncertain argument (`sin(x1)`, `exp(-k*y)`,
+//!    `step(y)`), a division by an uncertain quantity (`1/y`) or a negative integer power of one
+//!    (`y^-2`) is an opaque factor $h$; a product that contains one becomes a
+//!    [`NonPolynomialTerm`](gpcsim::system::NonPolynomialTerm) evaluating the whole product,
+//!    coefficient included, and listing the inputs and states it depends on. A deterministic base may have any exponent (`t^0.5`,
+//!    `2^k` is an opaque factor); an uncertain base must have a constant integer exponent.
+//! 5. **Merging.** Products with the same time function, monomials and opaque factors are
+//!    merged by adding coefficients; a product whose coefficient is exactly 0 is dropped (so a
+//!    constant `alpha_e = 0` removes the terms it multiplies).
+//!
+//! Initial values may use numbers, constants and inputs only (no `t`, states or lets). Limits
+//! that keep hostile files cheap: [`expr::MAX_DEPTH`] levels per expression, at most
+//! [`MAX_TERMS`] products per expansion, total degree [`MAX_DEGREE`] per monomial, and
+//! [`MAX_TOTAL_PAIRS`] products formed while multiplying out the whole model.
+//!
+//! ## Errors
+//!
+//! A [`ModelError`] displays on one line with the file, the table and key, and for an
+//! expression the 1-based column, e.g.
+//! `models/x.toml: [[state]] "y" key rate: unknown name "kk" at column 2 of "-kk*y"`.
+//!
+//! ## Example
+//!
+//! ```
+//! let model = gpcsim_model::parse(gpcsim_model::embedded("decay-uniform").unwrap(), "decay")
+//!     .unwrap();
+//! let system = &model.system;
+//! // dy/dt = -k*y at k = 1, y = 2:
+//! let rate = system.rates[0].eval(&system.time_functions, 0.0, 0, &[1.0], &[2.0]);
+//! assert_eq!(rate, -2.0);
+//! ```
+
+#![allow(
+    clippy::result_large_err,
+    reason = "a ModelError (file, location, kind with the expression text) is returned at most \
+              once per file load, off any hot path; keeping its fields public and unboxed makes \
+              it easy to match on"
+)]
+
+pub mod expr;
+
+mod compile;
+mod error;
+mod model;
+
+pub use compile::{MAX_DEGREE, MAX_TERMS, MAX_TOTAL_PAIRS, MAX_UNCERTAIN_EXPONENT};
+pub use error::{
+    Context, ExpressionProblem, Location, ModelError, ModelErrorKind, NameRole, Table,
+};
+
+use gpcsim::system::System;
+use std::path::Path;
+
+/// A compiled model file.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// The model's `name`.
+    pub name: String,
+    /// The compiled system (its `name` is the model's).
+    pub system: System,
+    /// Constants in file order, with their values.
+    pub constants: Vec<(String, f64)>,
+    /// Lets in file order, with their text.
+    pub lets: Vec<(String, String)>,
+    /// Each state's `initial` as written (numbers formatted).
+    pub initial_texts: Vec<String>,
+    /// Each state's `rate` as written (numbers formatted).
+    pub rate_texts: Vec<String>,
+}
+
+impl Model {
+    /// The value of a constant.
+    pub fn constant(&self, name: &str) -> Option<f64> {
+        self.constants
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|&(_, v)| v)
+    }
+}
+
+/// Reads and compiles the model file at `path`; errors name the file by its path.
+pub fn load(path: &Path) -> Result<Model, ModelError> {
+    let label = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| ModelError {
+        file: label.clone(),
+        location: Location::table(Table::File),
+        kind: ModelErrorKind::Io {
+            message: e.to_string(),
+        },
+    })?;
+    parse(&text, &label)
+}
+
+/// Compiles the text of a model file; `file_label` names it in errors.
+pub fn parse(text: &str, file_label: &str) -> Result<Model, ModelError> {
+    model::compile(text, file_label)
+}
+
+const EMBEDDED: &[(&str, &str)] = &[
+    (
+        "truck-launch",
+        include_str!("../../../models/truck-launch.toml"),
+    ),
+    (
+        "decay-uniform",
+        include_str!("../../../models/decay-uniform.toml"),
+    ),
+    (
+        "decay-gamma",
+        include_str!("../../../models/decay-gamma.toml"),
+    ),
+    ("ishigami", include_str!("../../../models/ishigami.toml")),
+    (
+        "oscillator-beta",
+        include_str!("../../../models/oscillator-beta.toml"),
+    ),
+];
+
+const EMBEDDED_NAMES: &[&str] = &[
+    "truck-launch",
+    "decay-uniform",
+    "decay-gamma",
+    "ishigami",
+    "oscillator-beta",
+];
+
+/// The text of an embedded model file, by name (`truck-launch` or `truck-launch.toml`).
+pub fn embedded(name: &str) -> Option<&'static str> {
+    let name = name.strip_suffix(".toml").unwrap_or(name);
+    EMBEDDED
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|&(_, text)| text)
+}
+
+/// The names of the embedded model files.
+pub fn embedded_names() -> &'static [&'static str] {
+    EMBEDDED_NAMES
+}

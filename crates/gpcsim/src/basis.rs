@@ -228,8 +228,8 @@ impl Basis {
                 }
                 let mut rank = self.degree_start[g];
                 let mut remaining = g;
-                for d in 0..self.dims - 1 {
-                    let a = alpha[d] as usize;
+                for (d, &ad) in alpha.iter().enumerate().take(self.dims - 1) {
+                    let a = ad as usize;
                     let parts = self.dims - d - 1;
                     // Terms with a larger value v in dimension d come first: they number
                     // sum over v in a+1..=remaining of compositions(remaining - v, parts).

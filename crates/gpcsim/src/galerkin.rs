@@ -328,15 +328,12 @@ impl Galerkin {
         let mut product_lens: Vec<usize> = Vec::new();
         let mut chains: Vec<ChainProduct> = Vec::new();
         let mut chain_lefts: Vec<Monomial> = Vec::new();
-        loop {
-            let Some((mono, _)) = needed
-                .iter()
-                .filter(|(k, _)| k.degree() >= 3 && !product_slots.contains_key(*k))
-                .max_by_key(|(k, _)| k.degree())
-                .map(|(k, v)| (k.clone(), v.clone()))
-            else {
-                break;
-            };
+        while let Some((mono, _)) = needed
+            .iter()
+            .filter(|(k, _)| k.degree() >= 3 && !product_slots.contains_key(*k))
+            .max_by_key(|(k, _)| k.degree())
+            .map(|(k, v)| (k.clone(), v.clone()))
+        {
             let (q_out, rows) = needed[&mono].clone();
             let factors = mono.factors();
             let last = *factors.last().expect("degree >= 3");

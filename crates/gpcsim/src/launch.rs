@@ -546,11 +546,11 @@ impl HandGalerkin {
         }
         dwr[0] += k.k33;
         // q = dws - dwr on B_{p+1} (linear terms vanish above degree p).
-        for i in 0..me {
-            self.q[i] = (k.k21 - 0.0) * p1[i] + k.k22 * p2[i] + k.k23 * p3[i] - k.k32 * p4[i];
+        for (i, q) in self.q.iter_mut().enumerate().take(me) {
+            *q = k.k21 * p1[i] + k.k22 * p2[i] + k.k23 * p3[i] - k.k32 * p4[i];
         }
-        for i in 0..m {
-            self.q[i] += (k.k25 - k.k31) * ts[i];
+        for (q, t) in self.q.iter_mut().zip(ts) {
+            *q += (k.k25 - k.k31) * t;
         }
         self.q[0] += k.k24 * ramp - k.k33;
         if on {
@@ -558,8 +558,8 @@ impl HandGalerkin {
             self.q[1 + 3] += k.k24 * p.lambda_c.std;
         }
         self.lin[..m].copy_from_slice(&ws[..m]);
-        for i in 0..m {
-            self.lin[i] -= wr[i];
+        for (l, r) in self.lin.iter_mut().zip(wr) {
+            *l -= r;
         }
         self.lin[m..].fill(0.0);
         dts.fill(0.0);
@@ -602,12 +602,11 @@ mod tests {
         ];
         for (u, x, t, k) in samples {
             let expected = p.rhs(t, k, &u, &x);
-            for s in 0..4 {
-                let got = sys.rates[s].eval(&sys.time_functions, t, k, &u, &x);
+            for (s, (rate, want)) in sys.rates.iter().zip(expected).enumerate() {
+                let got = rate.eval(&sys.time_functions, t, k, &u, &x);
                 assert!(
-                    (got - expected[s]).abs() <= 1e-12 * expected[s].abs().max(1.0),
-                    "state {s}: {got} vs {}",
-                    expected[s]
+                    (got - want).abs() <= 1e-12 * want.abs().max(1.0),
+                    "state {s}: {got} vs {want}"
                 );
             }
         }

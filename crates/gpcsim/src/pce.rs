@@ -355,9 +355,9 @@ mod tests {
             assert!((s.total(j) - expected_total[j]).abs() < 1e-3, "ST{j}");
         }
         let ft = s.first_and_total();
-        for j in 0..3 {
-            assert!((ft[j].0 - s.first(j)).abs() < 1e-15);
-            assert!((ft[j].1 - s.total(j)).abs() < 1e-15);
+        for (j, (first, total)) in ft.iter().enumerate() {
+            assert!((first - s.first(j)).abs() < 1e-15);
+            assert!((total - s.total(j)).abs() < 1e-15);
         }
         assert!((s.partial(&[0, 2]) - v13 / var).abs() < 1e-3);
     }

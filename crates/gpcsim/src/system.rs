@@ -125,8 +125,11 @@ pub struct NonPolynomialTerm {
     /// States it depends on (indices).
     pub states: Vec<usize>,
     /// $h(t, k, u, x)$ with all inputs and all states.
-    function: Arc<dyn Fn(f64, usize, &[f64], &[f64]) -> f64 + Send + Sync>,
+    function: Arc<NonPolynomialFn>,
 }
+
+/// $h(t, k, u, x) \to$ value.
+pub type NonPolynomialFn = dyn Fn(f64, usize, &[f64], &[f64]) -> f64 + Send + Sync;
 
 impl NonPolynomialTerm {
     pub fn new(
@@ -286,7 +289,7 @@ impl TimeGrid {
     /// Whether step index `k` (0..=steps) is recorded.
     #[inline]
     pub fn is_recorded(&self, k: usize) -> bool {
-        k % self.record_every == 0 || k == self.steps
+        k.is_multiple_of(self.record_every) || k == self.steps
     }
     /// The recorded step indices.
     pub fn recorded_steps(&self) -> Vec<usize> {

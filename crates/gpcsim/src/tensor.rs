@@ -304,8 +304,8 @@ impl<'a> TensorBuilder<'a> {
     fn visit_row(&self, i: usize, scratch: &mut RowScratch, f: &mut impl FnMut(&[u32], f64)) {
         let dims = scratch.dims;
         let alpha = self.slots[0].multi_index(i);
-        for d in 0..dims {
-            let v = alpha[d] as usize;
+        for (d, &a) in alpha.iter().enumerate().take(dims) {
+            let v = a as usize;
             scratch.sums[d] = v;
             scratch.maxs[d] = v;
             scratch.flats[d] = v * self.strides[0];
@@ -326,8 +326,8 @@ impl<'a> TensorBuilder<'a> {
         for j in 0..basis.len() {
             let alpha = basis.multi_index(j);
             let mut bound = 0usize;
-            for d in 0..dims {
-                let v = alpha[d] as usize;
+            for (d, &a) in alpha.iter().enumerate().take(dims) {
+                let v = a as usize;
                 let sum = scratch.sums[prev + d] + v;
                 let max = scratch.maxs[prev + d].max(v);
                 scratch.sums[here + d] = sum;
@@ -476,7 +476,7 @@ impl BoxWalk<'_> {
 fn one_d_structurally_nonzero(degrees: &[usize], symmetric: bool) -> bool {
     let sum: usize = degrees.iter().sum();
     let max = degrees.iter().copied().max().unwrap_or(0);
-    2 * max <= sum && (!symmetric || sum % 2 == 0)
+    2 * max <= sum && (!symmetric || sum.is_multiple_of(2))
 }
 
 #[cfg(test)]

@@ -1,0 +1,761 @@
+//! Reading a model file's tables and compiling them into a [`System`].
+
+use crate::Model;
+use crate::compile::{Assembler, Expander, LetDef, Scope, Sum, Symbol, build, define_let};
+use crate::error::{
+    Context, ExpressionProblem, Location, ModelError, ModelErrorKind, NameRole, Table,
+};
+use crate::expr::{self, Ast, Function};
+use gpcsim::distribution::{Beta, Distribution, DistributionError, Gamma, Normal, Uniform};
+use gpcsim::system::{Input, Integrator, StateInfo, System, TimeGrid, TimeGridError};
+use std::collections::HashMap;
+use std::sync::Arc;
+use toml::{Table as TomlTable, Value};
+
+const ROOT_KEYS: &[&str] = &["name", "time", "constants", "input", "let", "state"];
+const TIME_KEYS: &[&str] = &["t_end", "dt", "method", "record_every"];
+const STATE_KEYS: &[&str] = &["name", "initial", "rate", "unit"];
+const INPUT_KEYS: &[&str] = &["name", "distribution"];
+const NORMAL_KEYS: &[&str] = &["name", "distribution", "mean", "std"];
+const UNIFORM_KEYS: &[&str] = &["name", "distribution", "low", "high"];
+const GAMMA_KEYS: &[&str] = &["name", "distribution", "shape", "scale"];
+const BETA_KEYS: &[&str] = &["name", "distribution", "alpha", "beta", "low", "high"];
+
+/// Where errors go: the file label and a location.
+struct Reporter<'a> {
+    file: &'a str,
+}
+
+impl Reporter<'_> {
+    fn error(&self, location: Location, kind: ModelErrorKind) -> ModelError {
+        ModelError {
+            file: self.file.to_string(),
+            location,
+            kind,
+        }
+    }
+}
+
+/// A number or the text of an expression, as a TOML value.
+#[derive(Debug, Clone)]
+enum NumberOrText {
+    Number(f64),
+    Text(String),
+}
+
+impl NumberOrText {
+    fn text(&self) -> String {
+        match self {
+            NumberOrText::Number(v) => crate::compile::format_number(*v),
+            NumberOrText::Text(s) => s.clone(),
+        }
+    }
+}
+
+fn type_name(value: &Value) -> &'static str {
+    match value {
+        Value::String(_) => "a string",
+        Value::Integer(_) => "an integer",
+        Value::Float(_) => "a float",
+        Value::Boolean(_) => "a boolean",
+        Value::Datetime(_) => "a datetime",
+        Value::Array(_) => "an array",
+        Value::Table(_) => "a table",
+    }
+}
+
+struct RawInput {
+    location: Table,
+    name: String,
+    distribution: String,
+    parameters: Vec<(&'static str, NumberOrText)>,
+}
+
+struct RawState {
+    location: Table,
+    name: String,
+    initial: NumberOrText,
+    rate: NumberOrText,
+    unit: String,
+}
+
+impl Reporter<'_> {
+    fn check_keys(
+        &self,
+        table: &TomlTable,
+        allowed: &'static [&'static str],
+        location: &Table,
+    ) -> Result<(), ModelError> {
+        match table.keys().find(|k| !allowed.contains(&k.as_str())) {
+            Some(key) => Err(self.error(
+                Location::table(location.clone()),
+                ModelErrorKind::UnknownKey {
+                    key: key.clone(),
+                    allowed,
+                },
+            )),
+            None => Ok(()),
+        }
+    }
+
+    fn wrong_type(&self, location: Location, expected: &'static str, value: &Value) -> ModelError {
+        self.error(
+            location,
+            ModelErrorKind::WrongType {
+                expected,
+                found: type_name(value),
+            },
+        )
+    }
+
+    fn number_or_text(
+        &self,
+        value: &Value,
+        location: Location,
+    ) -> Result<NumberOrText, ModelError> {
+        match value {
+            Value::Integer(i) => Ok(NumberOrText::Number(*i as f64)),
+            Value::Float(f) if f.is_finite() => Ok(NumberOrText::Number(*f)),
+            Value::Float(f) => Err(self.error(location, ModelErrorKind::NotFinite { value: *f })),
+            Value::String(s) => Ok(NumberOrText::Text(s.clone())),
+            other => Err(self.wrong_type(location, "a number or a string expression", other)),
+        }
+    }
+
+    fn string(&self, value: &Value, location: Location) -> Result<String, ModelError> {
+        match value {
+            Value::String(s) => Ok(s.clone()),
+            other => Err(self.wrong_type(location, "a string", other)),
+        }
+    }
+
+    fn required<'t>(
+        &self,
+        table: &'t TomlTable,
+        key: &'static str,
+        location: &Table,
+    ) -> Result<&'t Value, ModelError> {
+        table.get(key).ok_or_else(|| {
+            self.error(
+                Location::table(location.clone()),
+                ModelErrorKind::MissingKey { key },
+            )
+        })
+    }
+
+    fn optional_table<'t>(
+        &self,
+        root: &'t TomlTable,
+        key: &'static str,
+    ) -> Result<Option<&'t TomlTable>, ModelError> {
+        match root.get(key) {
+            None => Ok(None),
+            Some(Value::Table(t)) => Ok(Some(t)),
+            Some(other) => Err(self.wrong_type(Location::key(Table::Root, key), "a table", other)),
+        }
+    }
+
+    fn array_of_tables<'t>(
+        &self,
+        root: &'t TomlTable,
+        key: &'static str,
+    ) -> Result<Vec<&'t TomlTable>, ModelError> {
+        let expected = "an array of tables ([[...]])";
+        match root.get(key) {
+            None => Ok(Vec::new()),
+            Some(Value::Array(items)) => items
+                .iter()
+                .map(|item| match item {
+                    Value::Table(t) => Ok(t),
+                    other => Err(self.wrong_type(Location::key(Table::Root, key), expected, other)),
+                })
+                .collect(),
+            Some(other) => Err(self.wrong_type(Location::key(Table::Root, key), expected, other)),
+        }
+    }
+
+    fn read_input(&self, index: usize, table: &TomlTable) -> Result<RawInput, ModelError> {
+        let mut location = Table::Input { index, name: None };
+        let name = self.string(
+            self.required(table, "name", &location)?,
+            Location::key(location.clone(), "name"),
+        )?;
+        location = Table::Input {
+            index,
+            name: Some(name.clone()),
+        };
+        let distribution = self.string(
+            self.required(table, "distribution", &location)?,
+            Location::key(location.clone(), "distribution"),
+        )?;
+        let keys = match distribution.as_str() {
+            "normal" => NORMAL_KEYS,
+            "uniform" => UNIFORM_KEYS,
+            "gamma" => GAMMA_KEYS,
+            "beta" => BETA_KEYS,
+            _ => {
+                return Err(self.error(
+                    Location::key(location, "distribution"),
+                    ModelErrorKind::UnknownDistribution { name: distribution },
+                ));
+            }
+        };
+        self.check_keys(table, keys, &location)?;
+        let mut parameters = Vec::new();
+        for &key in &keys[INPUT_KEYS.len()..] {
+            let value = self.required(table, key, &location)?;
+            parameters.push((
+                key,
+                self.number_or_text(value, Location::key(location.clone(), key))?,
+            ));
+        }
+        Ok(RawInput {
+            location,
+            name,
+            distribution,
+            parameters,
+        })
+    }
+
+    fn read_state(&self, index: usize, table: &TomlTable) -> Result<RawState, ModelError> {
+        let mut location = Table::State { index, name: None };
+        let name = self.string(
+            self.required(table, "name", &location)?,
+            Location::key(location.clone(), "name"),
+        )?;
+        location = Table::State {
+            index,
+            name: Some(name.clone()),
+        };
+        self.check_keys(table, STATE_KEYS, &location)?;
+        let initial = self.number_or_text(
+            self.required(table, "initial", &location)?,
+            Location::key(location.clone(), "initial"),
+        )?;
+        let rate = self.number_or_text(
+            self.required(table, "rate", &location)?,
+            Location::key(location.clone(), "rate"),
+        )?;
+        let unit = match table.get("unit") {
+            Some(v) => self.string(v, Location::key(location.clone(), "unit"))?,
+            None => String::new(),
+        };
+        Ok(RawState {
+            location,
+            name,
+            initial,
+            rate,
+            unit,
+        })
+    }
+}
+
+fn is_valid_model_name(name: &str) -> bool {
+    !name.is_empty()
+        && !name.starts_with('.')
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
+}
+
+/// Line and column (1-based, in characters) of byte `offset` of `text`.
+fn line_column(text: &str, offset: usize) -> (usize, usize) {
+    let mut offset = offset.min(text.len());
+    while !text.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    let before = &text[..offset];
+    let line = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    (line, before[line_start..].chars().count() + 1)
+}
+
+/// Everything the compiler keeps while it goes through the file.
+struct Compiler<'a> {
+    report: Reporter<'a>,
+    symbols: HashMap<String, Symbol>,
+    constants: Vec<f64>,
+    input_names: Vec<Arc<str>>,
+    state_names: Vec<Arc<str>>,
+    lets: Vec<Option<Arc<LetDef>>>,
+    let_sums: Vec<Option<Sum>>,
+    assembler: Assembler,
+}
+
+impl Compiler<'_> {
+    fn register(
+        &mut self,
+        name: &str,
+        role: NameRole,
+        index: usize,
+        location: Location,
+    ) -> Result<(), ModelError> {
+        if !expr::is_identifier(name) {
+            return Err(self.report.error(
+                location,
+                ModelErrorKind::InvalidName {
+                    name: name.to_string(),
+                },
+            ));
+        }
+        if name == "t" || Function::from_name(name).is_some() {
+            return Err(self.report.error(
+                location,
+                ModelErrorKind::ReservedName {
+                    name: name.to_string(),
+                },
+            ));
+        }
+        if let Some(first) = self.symbols.get(name) {
+            return Err(self.report.error(
+                location,
+                ModelErrorKind::DuplicateName {
+                    name: name.to_string(),
+                    first: first.role,
+                },
+            ));
+        }
+        self.symbols
+            .insert(name.to_string(), Symbol { role, index });
+        Ok(())
+    }
+
+    fn scope(&self, context: Context) -> Scope<'_> {
+        Scope {
+            symbols: &self.symbols,
+            constants: &self.constants,
+            inputs: &self.input_names,
+            states: &self.state_names,
+            lets: &self.lets,
+            context,
+        }
+    }
+
+    fn expression_error(
+        &self,
+        location: &Location,
+        text: &str,
+        column: usize,
+        problem: ExpressionProblem,
+    ) -> ModelError {
+        self.report.error(
+            location.clone(),
+            ModelErrorKind::Expression {
+                text: text.to_string(),
+                column,
+                problem,
+            },
+        )
+    }
+
+    fn parse(&self, text: &str, location: &Location) -> Result<Ast, ModelError> {
+        expr::parse(text)
+            .map_err(|e| self.expression_error(location, text, e.column, e.kind.into()))
+    }
+
+    /// The value of a number or an expression of constants.
+    fn constant_value(
+        &self,
+        value: &NumberOrText,
+        context: Context,
+        location: &Location,
+    ) -> Result<f64, ModelError> {
+        let text = match value {
+            NumberOrText::Number(v) => return Ok(*v),
+            NumberOrText::Text(text) => text,
+        };
+        let ast = self.parse(text, location)?;
+        let node = build(&ast, &self.scope(context))
+            .map_err(|(column, problem)| self.expression_error(location, text, column, problem))?;
+        // Only constants are allowed here, so the node is folded to a number.
+        Ok(node.eval(0.0, &[], &[]))
+    }
+
+    /// The expansion of a number or an expression in `context`.
+    fn expand(
+        &mut self,
+        value: &NumberOrText,
+        context: Context,
+        location: &Location,
+    ) -> Result<Sum, ModelError> {
+        let text = match value {
+            NumberOrText::Number(v) => NumberOrText::Number(*v).text(),
+            NumberOrText::Text(text) => text.clone(),
+        };
+        let ast = self.parse(&text, location)?;
+        let node = build(&ast, &self.scope(context))
+            .map_err(|(column, problem)| self.expression_error(location, &text, column, problem))?;
+        let mut expander = Expander {
+            interner: &mut self.assembler.interner,
+            let_sums: &self.let_sums,
+        };
+        expander
+            .expand(&node)
+            .map_err(|(column, problem)| self.expression_error(location, &text, column, problem))
+    }
+
+    fn distribution(&self, input: &RawInput) -> Result<Distribution, ModelError> {
+        let mut values = Vec::with_capacity(input.parameters.len());
+        for (key, value) in &input.parameters {
+            let location = Location::key(input.location.clone(), *key);
+            values.push(self.constant_value(value, Context::Parameter, &location)?);
+        }
+        let p = |i: usize| values.get(i).copied().unwrap_or(f64::NAN);
+        let result: Result<Distribution, DistributionError> = match input.distribution.as_str() {
+            "normal" => Normal::new(p(0), p(1)).map(Into::into),
+            "uniform" => Uniform::new(p(0), p(1)).map(Into::into),
+            "gamma" => Gamma::new(p(0), p(1)).map(Into::into),
+            _ => Beta::new(p(0), p(1), p(2), p(3)).map(Into::into),
+        };
+        result.map_err(|error| {
+            self.report.error(
+                Location::table(input.location.clone()),
+                ModelErrorKind::Distribution { error },
+            )
+        })
+    }
+}
+
+/// Order in which lets can be compiled (each after those it uses), or a cycle.
+fn let_order(deps: &[Vec<usize>]) -> Result<Vec<usize>, Vec<usize>> {
+    #[derive(Clone, Copy, PartialEq)]
+    enum Mark {
+        New,
+        Open,
+        Done,
+    }
+    let mut mark = vec![Mark::New; deps.len()];
+    let mut order = Vec::with_capacity(deps.len());
+    for start in 0..deps.len() {
+        if mark[start] != Mark::New {
+            continue;
+        }
+        mark[start] = Mark::Open;
+        let mut stack: Vec<(usize, usize)> = vec![(start, 0)];
+        while let Some(top) = stack.last_mut() {
+            let (v, next) = *top;
+            if let Some(&w) = deps[v].get(next) {
+                top.1 += 1;
+                match mark[w] {
+                    Mark::New => {
+                        mark[w] = Mark::Open;
+                        stack.push((w, 0));
+                    }
+                    Mark::Open => {
+                        let from = stack.iter().position(|&(u, _)| u == w).unwrap_or(0);
+                        let mut cycle: Vec<usize> = stack[from..].iter().map(|&(u, _)| u).collect();
+                        cycle.push(w);
+                        return Err(cycle);
+                    }
+                    Mark::Done => {}
+                }
+            } else {
+                mark[v] = Mark::Done;
+                order.push(v);
+                stack.pop();
+            }
+        }
+    }
+    Ok(order)
+}
+
+pub(crate) fn compile(text: &str, file: &str) -> Result<Model, ModelError> {
+    let report = Reporter { file };
+    let root: TomlTable = toml::from_str(text).map_err(|e| {
+        let (line, column) = e.span().map_or((1, 1), |s| line_column(text, s.start));
+        report.error(
+            Location::table(Table::File),
+            ModelErrorKind::TomlSyntax {
+                line,
+                column,
+                message: e.message().to_string(),
+            },
+        )
+    })?;
+    report.check_keys(&root, ROOT_KEYS, &Table::Root)?;
+
+    // Structure: every table and key, before any expression.
+    let name = report.string(
+        report.required(&root, "name", &Table::Root)?,
+        Location::key(Table::Root, "name"),
+    )?;
+    if !is_valid_model_name(&name) {
+        return Err(report.error(
+            Location::key(Table::Root, "name"),
+            ModelErrorKind::InvalidModelName { name },
+        ));
+    }
+    let time = match root.get("time") {
+        Some(Value::Table(t)) => t,
+        Some(other) => {
+            return Err(report.wrong_type(Location::key(Table::Root, "time"), "a table", other));
+        }
+        None => {
+            return Err(report.error(
+                Location::table(Table::Root),
+                ModelErrorKind::MissingKey { key: "time" },
+            ));
+        }
+    };
+    report.check_keys(time, TIME_KEYS, &Table::Time)?;
+    let mut constants_raw = Vec::new();
+    if let Some(table) = report.optional_table(&root, "constants")? {
+        for (key, value) in table {
+            let location = Location::key(Table::Constants, key.clone());
+            constants_raw.push((key.clone(), report.number_or_text(value, location)?));
+        }
+    }
+    let inputs_raw = report
+        .array_of_tables(&root, "input")?
+        .into_iter()
+        .enumerate()
+        .map(|(i, t)| report.read_input(i, t))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut lets_raw = Vec::new();
+    if let Some(table) = report.optional_table(&root, "let")? {
+        for (key, value) in table {
+            let location = Location::key(Table::Let, key.clone());
+            lets_raw.push((key.clone(), report.number_or_text(value, location)?.text()));
+        }
+    }
+    let states_raw = report
+        .array_of_tables(&root, "state")?
+        .into_iter()
+        .enumerate()
+        .map(|(i, t)| report.read_state(i, t))
+        .collect::<Result<Vec<_>, _>>()?;
+    if states_raw.is_empty() {
+        return Err(report.error(Location::table(Table::Root), ModelErrorKind::NoStates));
+    }
+
+    let mut c = Compiler {
+        report,
+        symbols: HashMap::new(),
+        constants: Vec::new(),
+        input_names: inputs_raw
+            .iter()
+            .map(|i| Arc::from(i.name.as_str()))
+            .collect(),
+        state_names: states_raw
+            .iter()
+            .map(|s| Arc::from(s.name.as_str()))
+            .collect(),
+        lets: vec![None; lets_raw.len()],
+        let_sums: vec![None; lets_raw.len()],
+        assembler: Assembler::new(
+            inputs_raw
+                .iter()
+                .map(|i| Arc::from(i.name.as_str()))
+                .collect(),
+            states_raw
+                .iter()
+                .map(|s| Arc::from(s.name.as_str()))
+                .collect(),
+        ),
+    };
+
+    // Names: one namespace for constants, inputs, lets and states.
+    for (i, (key, _)) in constants_raw.iter().enumerate() {
+        c.register(
+            key,
+            NameRole::Constant,
+            i,
+            Location::key(Table::Constants, key.clone()),
+        )?;
+    }
+    for (i, input) in inputs_raw.iter().enumerate() {
+        c.register(
+            &input.name,
+            NameRole::Input,
+            i,
+            Location::key(input.location.clone(), "name"),
+        )?;
+    }
+    for (i, (key, _)) in lets_raw.iter().enumerate() {
+        c.register(
+            key,
+            NameRole::Let,
+            i,
+            Location::key(Table::Let, key.clone()),
+        )?;
+    }
+    for (i, state) in states_raw.iter().enumerate() {
+        c.register(
+            &state.name,
+            NameRole::State,
+            i,
+            Location::key(state.location.clone(), "name"),
+        )?;
+    }
+
+    // Constants, in file order.
+    for (key, value) in &constants_raw {
+        let location = Location::key(Table::Constants, key.clone());
+        let v = c.constant_value(value, Context::Constant, &location)?;
+        c.constants.push(v);
+    }
+
+    // Time grid.
+    let grid = {
+        let number = |key: &'static str| -> Result<f64, ModelError> {
+            let value = c.report.required(time, key, &Table::Time)?;
+            let location = Location::key(Table::Time, key);
+            let raw = c.report.number_or_text(value, location.clone())?;
+            c.constant_value(&raw, Context::Parameter, &location)
+        };
+        let t_end = number("t_end")?;
+        let dt = number("dt")?;
+        let method = match c.report.required(time, "method", &Table::Time)? {
+            Value::String(s) if s == "euler" => Integrator::Euler,
+            Value::String(s) if s == "rk4" => Integrator::Rk4,
+            Value::String(s) => {
+                return Err(c.report.error(
+                    Location::key(Table::Time, "method"),
+                    ModelErrorKind::UnknownMethod { name: s.clone() },
+                ));
+            }
+            other => {
+                return Err(c.report.wrong_type(
+                    Location::key(Table::Time, "method"),
+                    "a string",
+                    other,
+                ));
+            }
+        };
+        let record_every = match time.get("record_every") {
+            None => 1,
+            Some(Value::Integer(n)) => usize::try_from(*n).map_err(|_| {
+                c.report.error(
+                    Location::key(Table::Time, "record_every"),
+                    ModelErrorKind::InvalidRecordEvery { value: *n },
+                )
+            })?,
+            Some(other) => {
+                return Err(c.report.wrong_type(
+                    Location::key(Table::Time, "record_every"),
+                    "an integer",
+                    other,
+                ));
+            }
+        };
+        let grid_error = |error: TimeGridError| {
+            let key = match error {
+                TimeGridError::NonPositiveStep { .. } | TimeGridError::NotWholeSteps { .. } => "dt",
+                TimeGridError::NonPositiveEnd { .. } => "t_end",
+                TimeGridError::ZeroRecordEvery { .. } => "record_every",
+            };
+            c.report.error(
+                Location::key(Table::Time, key),
+                ModelErrorKind::TimeGrid { error },
+            )
+        };
+        TimeGrid::new(t_end, dt, method)
+            .map_err(grid_error)?
+            .with_record_every(record_every)
+            .map_err(grid_error)?
+    };
+
+    // Inputs.
+    let mut inputs = Vec::with_capacity(inputs_raw.len());
+    for input in &inputs_raw {
+        inputs.push(Input {
+            name: input.name.clone(),
+            distribution: c.distribution(input)?,
+        });
+    }
+
+    // Lets: parse all, order by use, compile and expand each once.
+    let mut let_asts = Vec::with_capacity(lets_raw.len());
+    let mut deps = Vec::with_capacity(lets_raw.len());
+    for (key, text) in &lets_raw {
+        let ast = c.parse(text, &Location::key(Table::Let, key.clone()))?;
+        let mut uses: Vec<usize> = ast
+            .names()
+            .into_iter()
+            .filter_map(|(n, _)| match c.symbols.get(n) {
+                Some(Symbol {
+                    role: NameRole::Let,
+                    index,
+                }) => Some(*index),
+                _ => None,
+            })
+            .collect();
+        uses.dedup();
+        deps.push(uses);
+        let_asts.push(ast);
+    }
+    let order = let_order(&deps).map_err(|cycle| {
+        let names: Vec<String> = cycle.iter().map(|&i| lets_raw[i].0.clone()).collect();
+        c.report.error(
+            Location::key(Table::Let, names[0].clone()),
+            ModelErrorKind::LetCycle { cycle: names },
+        )
+    })?;
+    for i in order {
+        let (key, text) = &lets_raw[i];
+        let location = Location::key(Table::Let, key.clone());
+        let def = define_let(
+            i,
+            Arc::from(key.as_str()),
+            &let_asts[i],
+            &c.scope(Context::Rate),
+        )
+        .map_err(|(column, problem)| c.expression_error(&location, text, column, problem))?;
+        let def = Arc::new(def);
+        let mut expander = Expander {
+            interner: &mut c.assembler.interner,
+            let_sums: &c.let_sums,
+        };
+        let sum = expander
+            .expand(&def.node)
+            .map_err(|(column, problem)| c.expression_error(&location, text, column, problem))?;
+        c.lets[i] = Some(def);
+        c.let_sums[i] = Some(sum);
+    }
+
+    // States.
+    let mut initial = Vec::with_capacity(states_raw.len());
+    let mut rates = Vec::with_capacity(states_raw.len());
+    for state in &states_raw {
+        let location = Location::key(state.location.clone(), "initial");
+        let sum = c.expand(&state.initial, Context::Initial, &location)?;
+        initial.push(c.assembler.expression(&sum));
+        let location = Location::key(state.location.clone(), "rate");
+        let sum = c.expand(&state.rate, Context::Rate, &location)?;
+        rates.push(c.assembler.expression(&sum));
+    }
+
+    let system = System {
+        name: name.clone(),
+        states: states_raw
+            .iter()
+            .map(|s| StateInfo {
+                name: s.name.clone(),
+                unit: s.unit.clone(),
+            })
+            .collect(),
+        inputs,
+        time_functions: std::mem::take(&mut c.assembler.time_functions),
+        initial,
+        rates,
+        grid,
+    };
+    system.validate().map_err(|error| {
+        c.report.error(
+            Location::table(Table::Root),
+            ModelErrorKind::System { error },
+        )
+    })?;
+    Ok(Model {
+        name,
+        system,
+        constants: constants_raw
+            .iter()
+            .map(|(k, _)| k.clone())
+            .zip(c.constants.iter().copied())
+            .collect(),
+        lets: lets_raw,
+        initial_texts: states_raw.iter().map(|s| s.initial.text()).collect(),
+        rate_texts: states_raw.iter().map(|s| s.rate.text()).collect(),
+    })
+}
