@@ -215,6 +215,17 @@ impl Basis {
         self.multi_index(i).iter().map(|&a| a as usize).sum()
     }
 
+    /// For total-degree bases, the ranking tables: `(compositions, degree_start)` with
+    /// `compositions[r][m]` the number of compositions of at most `r` into `m` parts; the index
+    /// of $\alpha$ is `degree_start[|α|]` plus, for each `d < dims-1` with suffix sum
+    /// $s = \sum_{d' > d}\alpha_{d'} > 0$, `compositions[s-1][dims-d-1]`.
+    pub fn ranking(&self) -> Option<(&[Vec<usize>], &[usize])> {
+        match &self.lookup {
+            Lookup::Ranked { compositions } => Some((compositions, &self.degree_start)),
+            Lookup::Map(_) => None,
+        }
+    }
+
     /// Position of a multi-index, or `None` if it is not in the basis.
     pub fn index_of(&self, alpha: &[u16]) -> Option<usize> {
         if alpha.len() != self.dims {

@@ -121,6 +121,17 @@ pub struct TensorBuilder<'a> {
     strides: Vec<usize>,
     max_degree: Vec<usize>,
     symmetric: Vec<bool>,
+    /// Order >= 4: per dimension and prefix (degrees of slots `0..order-2`), the nonzero
+    /// `(k, l, value)` of the last two slots, so those are enumerated directly.
+    pair_lists: Option<Vec<Vec<PairList>>>,
+}
+
+/// Nonzero 1-D factors for the last two slots given the others' degrees.
+#[derive(Debug, Clone, Default)]
+struct PairList {
+    entries: Vec<(u16, u16, f64)>,
+    min_k: usize,
+    min_l: usize,
 }
 
 impl<'a> TensorBuilder<'a> {
@@ -201,17 +212,56 @@ impl<'a> TensorBuilder<'a> {
             strides,
             max_degree,
             symmetric: families.iter().map(Family::is_symmetric).collect(),
-        })
+            pair_lists: None,
+        }
+        .with_pair_lists())
+    }
+
+    fn with_pair_lists(mut self) -> Self {
+        let order = self.slots.len();
+        if order < 4 {
+            return self;
+        }
+        let block = self.strides[order - 3];
+        let (pk, pl) = (self.max_degree[order - 2], self.max_degree[order - 1]);
+        let lists = self
+            .tables
+            .iter()
+            .map(|table| {
+                (0..table.len() / block)
+                    .map(|prefix| {
+                        let base = prefix * block;
+                        let mut list = PairList::default();
+                        list.min_k = usize::MAX;
+                        list.min_l = usize::MAX;
+                        for k in 0..=pk {
+                            for l in 0..=pl {
+                                let v = table[base + k * self.strides[order - 2] + l];
+                                // Structural zeros were never computed; exact zeros are dropped too.
+                                if v != 0.0 {
+                                    list.entries.push((k as u16, l as u16, v));
+                                    list.min_k = list.min_k.min(k);
+                                    list.min_l = list.min_l.min(l);
+                                }
+                            }
+                        }
+                        list
+                    })
+                    .collect()
+            })
+            .collect();
+        self.pair_lists = Some(lists);
+        self
     }
 
     pub fn families(&self) -> &[Family] {
         &self.families
     }
 
-    /// An estimate of the nonzeros: exact counts of up to 32 evenly spaced output rows, scaled.
+    /// An estimate of the nonzeros: exact counts of up to 16 evenly spaced output rows, scaled.
     pub fn estimate_nnz(&self) -> u64 {
         let rows = self.slots[0].len();
-        let sample = rows.min(32);
+        let sample = rows.min(16);
         let counted: u64 = (0..sample)
             .into_par_iter()
             .map_init(
@@ -259,7 +309,11 @@ impl<'a> TensorBuilder<'a> {
                         others.extend_from_slice(idx);
                         values.push(v);
                     });
-                    (others.clone(), values.clone())
+                    let sized =
+                        |v: &mut Vec<u32>| std::mem::replace(v, Vec::with_capacity(v.len()));
+                    let sized_f =
+                        |v: &mut Vec<f64>| std::mem::replace(v, Vec::with_capacity(v.len()));
+                    (sized(others), sized_f(values))
                 },
             )
             .collect();
@@ -319,6 +373,10 @@ impl<'a> TensorBuilder<'a> {
             self.visit_last(scratch, f);
             return;
         }
+        if slot + 1 == last && self.pair_lists.is_some() {
+            self.visit_pair(scratch, f);
+            return;
+        }
         let dims = scratch.dims;
         let (prev, here) = ((slot - 1) * dims, slot * dims);
         let basis = self.slots[slot];
@@ -372,9 +430,10 @@ impl<'a> TensorBuilder<'a> {
         if min_total > cap {
             return;
         }
-        scratch.rest_min[dims] = 0;
-        for d in (0..dims).rev() {
-            scratch.rest_min[d] = scratch.rest_min[d + 1] + scratch.lo[d];
+        // Dimensions are walked from the last to the first: rest_min[d] bounds dims 0..d.
+        scratch.rest_min[0] = 0;
+        for d in 0..dims {
+            scratch.rest_min[d + 1] = scratch.rest_min[d] + scratch.lo[d];
         }
         let RowScratch {
             flats,
@@ -396,12 +455,164 @@ impl<'a> TensorBuilder<'a> {
             rest_min,
             cap,
             basis: self.slots[last],
+            ranking: self.slots[last].ranking(),
             k,
         };
-        walk.visit(0, 0, 1.0, &mut |position, value| {
+        walk.visit(dims, 0, 1.0, 0, &mut |position, value| {
             idx[last - 1] = position as u32;
             f(idx, value);
         });
+    }
+}
+
+impl TensorBuilder<'_> {
+    /// Enumerates the last two slots together from the per-dimension pair lists.
+    fn visit_pair(&self, scratch: &mut RowScratch, f: &mut impl FnMut(&[u32], f64)) {
+        let lists = self
+            .pair_lists
+            .as_ref()
+            .expect("pair lists exist for order >= 4");
+        let order = self.slots.len();
+        let dims = scratch.dims;
+        let level = (order - 3) * dims;
+        let block = self.strides[order - 3];
+        let (cap_k, cap_l) = (self.max_degree[order - 2], self.max_degree[order - 1]);
+        scratch.rest_min[0] = 0;
+        scratch.rest_min_l[0] = 0;
+        for d in 0..dims {
+            let prefix = scratch.flats[level + d] / block;
+            let list = &lists[d][prefix];
+            if list.entries.is_empty() {
+                return;
+            }
+            scratch.prefix[d] = prefix;
+            scratch.rest_min[d + 1] = scratch.rest_min[d] + list.min_k;
+            scratch.rest_min_l[d + 1] = scratch.rest_min_l[d] + list.min_l;
+        }
+        if scratch.rest_min[dims] > cap_k || scratch.rest_min_l[dims] > cap_l {
+            return;
+        }
+        let RowScratch {
+            prefix,
+            rest_min,
+            rest_min_l,
+            k,
+            l,
+            idx,
+            ..
+        } = scratch;
+        let mut walk = PairWalk {
+            lists,
+            prefix,
+            rest_min_k: rest_min,
+            rest_min_l,
+            cap_k,
+            cap_l,
+            basis_k: self.slots[order - 2],
+            basis_l: self.slots[order - 1],
+            ranking_k: self.slots[order - 2].ranking(),
+            ranking_l: self.slots[order - 1].ranking(),
+            k,
+            l,
+        };
+        walk.visit(dims, (0, 0), 1.0, (0, 0), &mut |rk, rl, value| {
+            idx[order - 3] = rk as u32;
+            idx[order - 2] = rl as u32;
+            f(idx, value);
+        });
+    }
+}
+
+/// Depth-first walk over the per-dimension pair lists of the last two slots, from the last
+/// dimension to the first, with both ranks accumulated on the way.
+struct PairWalk<'t> {
+    lists: &'t [Vec<PairList>],
+    prefix: &'t [usize],
+    rest_min_k: &'t [usize],
+    rest_min_l: &'t [usize],
+    cap_k: usize,
+    cap_l: usize,
+    basis_k: &'t Basis,
+    basis_l: &'t Basis,
+    ranking_k: Option<(&'t [Vec<usize>], &'t [usize])>,
+    ranking_l: Option<(&'t [Vec<usize>], &'t [usize])>,
+    k: &'t mut [u16],
+    l: &'t mut [u16],
+}
+
+fn rank_share(
+    ranking: Option<(&[Vec<usize>], &[usize])>,
+    d: usize,
+    dims: usize,
+    suffix: usize,
+) -> usize {
+    match ranking {
+        Some((compositions, _)) if d + 1 < dims && suffix > 0 => {
+            compositions[suffix - 1][dims - d - 1]
+        }
+        _ => 0,
+    }
+}
+
+fn finish_rank(
+    ranking: Option<(&[Vec<usize>], &[usize])>,
+    basis: &Basis,
+    alpha: &[u16],
+    suffix: usize,
+    rank: usize,
+) -> Option<usize> {
+    match ranking {
+        Some((_, degree_start)) => Some(degree_start[suffix] + rank),
+        None => basis.index_of(alpha),
+    }
+}
+
+impl PairWalk<'_> {
+    fn visit(
+        &mut self,
+        d: usize,
+        suffix: (usize, usize),
+        partial: f64,
+        rank: (usize, usize),
+        emit: &mut impl FnMut(usize, usize, f64),
+    ) {
+        let dims = self.k.len();
+        if d == 0 {
+            let rk = finish_rank(self.ranking_k, self.basis_k, self.k, suffix.0, rank.0);
+            let rl = finish_rank(self.ranking_l, self.basis_l, self.l, suffix.1, rank.1);
+            if let (Some(rk), Some(rl)) = (rk, rl) {
+                emit(rk, rl, partial);
+            }
+            return;
+        }
+        let d = d - 1;
+        let rank = (
+            rank.0 + rank_share(self.ranking_k, d, dims, suffix.0),
+            rank.1 + rank_share(self.ranking_l, d, dims, suffix.1),
+        );
+        let (room_k, room_l) = (
+            self.cap_k - suffix.0 - self.rest_min_k[d],
+            self.cap_l - suffix.1 - self.rest_min_l[d],
+        );
+        let lists = self.lists;
+        for &(kd, ld, v) in &lists[d][self.prefix[d]].entries {
+            let (kd_u, ld_u) = (kd as usize, ld as usize);
+            if kd_u > room_k {
+                break; // entries are sorted by k
+            }
+            if ld_u > room_l {
+                continue;
+            }
+            self.k[d] = kd;
+            self.l[d] = ld;
+            self.visit(
+                d,
+                (suffix.0 + kd_u, suffix.1 + ld_u),
+                partial * v,
+                rank,
+                emit,
+            );
+        }
     }
 }
 
@@ -417,7 +628,10 @@ struct RowScratch {
     hi: Vec<usize>,
     step: Vec<usize>,
     rest_min: Vec<usize>,
+    rest_min_l: Vec<usize>,
+    prefix: Vec<usize>,
     k: Vec<u16>,
+    l: Vec<u16>,
 }
 
 impl RowScratch {
@@ -432,7 +646,10 @@ impl RowScratch {
             hi: vec![0; dims],
             step: vec![1; dims],
             rest_min: vec![0; dims + 1],
+            rest_min_l: vec![0; dims + 1],
+            prefix: vec![0; dims],
             k: vec![0; dims],
+            l: vec![0; dims],
         }
     }
 }
@@ -448,24 +665,48 @@ struct BoxWalk<'t> {
     rest_min: &'t [usize],
     cap: usize,
     basis: &'t Basis,
+    /// Total-degree ranking tables: the index is accumulated while walking.
+    ranking: Option<(&'t [Vec<usize>], &'t [usize])>,
     k: &'t mut [u16],
 }
 
 impl BoxWalk<'_> {
-    fn visit(&mut self, d: usize, total: usize, partial: f64, emit: &mut impl FnMut(usize, f64)) {
-        if d == self.k.len() {
-            if let Some(position) = self.basis.index_of(self.k) {
-                emit(position, partial);
+    /// Chooses `k[d-1]`, then the lower dimensions; `suffix` is the degree of dims `d..`.
+    fn visit(
+        &mut self,
+        d: usize,
+        suffix: usize,
+        partial: f64,
+        rank: usize,
+        emit: &mut impl FnMut(usize, f64),
+    ) {
+        let dims = self.k.len();
+        if d == 0 {
+            match self.ranking {
+                Some((_, degree_start)) => emit(degree_start[suffix] + rank, partial),
+                None => {
+                    if let Some(position) = self.basis.index_of(self.k) {
+                        emit(position, partial);
+                    }
+                }
             }
             return;
         }
+        let d = d - 1;
+        // This dimension's share of the rank depends only on the degree of the later ones.
+        let rank = match self.ranking {
+            Some((compositions, _)) if d + 1 < dims && suffix > 0 => {
+                rank + compositions[suffix - 1][dims - d - 1]
+            }
+            _ => rank,
+        };
         let mut kd = self.lo[d];
-        while kd <= self.hi[d] && total + kd + self.rest_min[d + 1] <= self.cap {
+        while kd <= self.hi[d] && suffix + kd + self.rest_min[d] <= self.cap {
             let v = self.tables[d][self.base[d] + kd * self.stride_last];
             // Exact-zero test for families whose structure rules are not sharp.
             if v != 0.0 {
                 self.k[d] = kd as u16;
-                self.visit(d + 1, total + kd, partial * v, emit);
+                self.visit(d, suffix + kd, partial * v, rank, emit);
             }
             kd += self.step[d];
         }

@@ -25,3 +25,4 @@ impl Rng {
         low + (high - low) * u
     }
 }
+mod equivalence;
