@@ -376,7 +376,7 @@ mod tests {
             f64::MAX,
             f64::MIN,
             1e16,
-            123456789.123456789,
+            123_456_789.123_456_79,
             9.999999999999999e-6,
             f64::EPSILON,
             -2.2250738585072014e-308,
@@ -393,7 +393,10 @@ mod tests {
         assert_eq!(format_f64(0.5), "0.5");
         assert_eq!(format_f64(1e-7), "1e-7");
         assert!(format_f64(f64::NAN).parse::<f64>().expect("nan").is_nan());
-        assert_eq!(format_f64(f64::INFINITY).parse::<f64>().ok(), Some(f64::INFINITY));
+        assert_eq!(
+            format_f64(f64::INFINITY).parse::<f64>().ok(),
+            Some(f64::INFINITY)
+        );
         assert_eq!(format_f64(f64::NEG_INFINITY), "-inf");
         assert_eq!(format_opt_f64(None), "");
         assert_eq!(format_opt_f64(Some(2.0)), "2");
@@ -421,7 +424,10 @@ mod tests {
 
         let mut reader = ::csv::Reader::from_path(&path).expect("open");
         let header = reader.headers().expect("headers").clone();
-        assert_eq!(header.iter().collect::<Vec<_>>(), ["i", "value", "maybe", "note"]);
+        assert_eq!(
+            header.iter().collect::<Vec<_>>(),
+            ["i", "value", "maybe", "note"]
+        );
         let records: Vec<_> = reader.records().map(|r| r.expect("record")).collect();
         assert_eq!(records.len(), values.len());
         for (i, (record, v)) in records.iter().zip(&values).enumerate() {
@@ -447,7 +453,15 @@ mod tests {
         out.row(&[1.0, 2.0]).expect("ok row");
         let err = out.row(&[1.0]).expect_err("short row");
         assert!(
-            matches!(err, ReportError::CsvRowWidth { row: 1, expected: 2, found: 1, .. }),
+            matches!(
+                err,
+                ReportError::CsvRowWidth {
+                    row: 1,
+                    expected: 2,
+                    found: 1,
+                    ..
+                }
+            ),
             "{err}"
         );
         drop(out);
@@ -460,11 +474,14 @@ mod tests {
         let mut buf = Vec::new();
         let rows = vec![vec![1.0, 0.25], vec![2.0, f64::NAN]];
         write_csv_to(&mut buf, &["t", "y"], &rows).expect("write");
-        assert_eq!(String::from_utf8(buf).expect("utf8"), "t,y\n1,0.25\n2,NaN\n");
+        assert_eq!(
+            String::from_utf8(buf).expect("utf8"),
+            "t,y\n1,0.25\n2,NaN\n"
+        );
 
         let mut buf = Vec::new();
-        let err = write_csv_to(&mut buf, &["t", "y"], [vec!["only one".to_string()]])
-            .expect_err("width");
+        let err =
+            write_csv_to(&mut buf, &["t", "y"], [vec!["only one".to_string()]]).expect_err("width");
         assert!(matches!(err, ReportError::CsvRowWidth { row: 0, .. }));
     }
 
@@ -475,7 +492,10 @@ mod tests {
         table.push_row(&[Field::from("a"), Field::from(0.1)]);
         table.push_row(&[Field::from("b"), Field::from(None::<f64>)]);
         let path = table.save(&dir.join("t.csv")).expect("save");
-        assert_eq!(std::fs::read_to_string(&path).expect("read"), "name,x\na,0.1\nb,\n");
+        assert_eq!(
+            std::fs::read_to_string(&path).expect("read"),
+            "name,x\na,0.1\nb,\n"
+        );
         let mut buf = Vec::new();
         table.write_to(&mut buf).expect("write");
         assert_eq!(buf, std::fs::read(&path).expect("read"));

@@ -122,7 +122,9 @@ pub enum ReportError {
     },
 
     /// The figure size is outside the supported range.
-    #[error("figure size {width}x{height} is outside the supported range {min}..={max} pixels per side")]
+    #[error(
+        "figure size {width}x{height} is outside the supported range {min}..={max} pixels per side"
+    )]
     InvalidSize {
         /// Requested width in pixels.
         width: u32,
@@ -135,7 +137,9 @@ pub enum ReportError {
     },
 
     /// The grid cell available to each panel is too small to lay out axes.
-    #[error("each panel would be only {cell_width}x{cell_height} pixels (minimum {min_width}x{min_height}); enlarge the figure or use fewer panels")]
+    #[error(
+        "each panel would be only {cell_width}x{cell_height} pixels (minimum {min_width}x{min_height}); enlarge the figure or use fewer panels"
+    )]
     PanelTooSmall {
         /// Cell width in pixels.
         cell_width: u32,
@@ -148,7 +152,9 @@ pub enum ReportError {
     },
 
     /// Two coordinate vectors of a series have different lengths.
-    #[error("panel {panel}, series \"{series}\": `{field}` has {found} values but `x` has {expected}")]
+    #[error(
+        "panel {panel}, series \"{series}\": `{field}` has {found} values but `x` has {expected}"
+    )]
     LengthMismatch {
         /// Panel index.
         panel: usize,
@@ -172,7 +178,9 @@ pub enum ReportError {
     },
 
     /// A logarithmic axis has finite data, but none of it is strictly positive.
-    #[error("panel {panel} (\"{title}\") uses a log scale on the {axis} axis but has no positive {axis} values")]
+    #[error(
+        "panel {panel} (\"{title}\") uses a log scale on the {axis} axis but has no positive {axis} values"
+    )]
     NonPositiveOnLogAxis {
         /// Panel index.
         panel: usize,

@@ -28,7 +28,9 @@ pub fn format_table(header: &[&str], rows: &[Vec<String>]) -> String {
     if columns == 0 {
         return String::new();
     }
-    let cell = |row: &[String], c: usize| row.get(c).map(String::as_str).unwrap_or("");
+    fn cell(row: &[String], c: usize) -> &str {
+        row.get(c).map(String::as_str).unwrap_or("")
+    }
     let head = |c: usize| header.get(c).copied().unwrap_or("");
     let width_of = |s: &str| s.chars().count();
 
@@ -92,7 +94,11 @@ mod tests {
     fn aligns_numbers_right_and_text_left() {
         let text = format_table(
             &["name", "value", "σ"],
-            &[s(&["alpha", "1", "0.5"]), s(&["b", "-12.25", "NaN"]), s(&["gamma long", "3e-7", ""])],
+            &[
+                s(&["alpha", "1", "0.5"]),
+                s(&["b", "-12.25", "NaN"]),
+                s(&["gamma long", "3e-7", ""]),
+            ],
         );
         let expected = "\
 name         value    σ

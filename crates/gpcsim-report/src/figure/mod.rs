@@ -61,12 +61,12 @@ use std::path::{Path, PathBuf};
 use crate::atomic::{write_atomic, write_via_temp_path_with_extension};
 use crate::error::{ImageFormat, ReportError, Result};
 
-pub use prepare::MAX_DRAWN_POINTS;
+pub use prepare::{MAX_DRAWN_POINTS, MAX_MARKER_SIZE};
 
 /// Smallest supported figure side, in pixels.
 pub const MIN_SIDE: u32 = 64;
 /// Largest supported figure side, in pixels.
-pub const MAX_SIDE: u32 = 16_384;
+pub const MAX_SIDE: u32 = 8_192;
 
 /// An opaque RGB colour.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -149,7 +149,7 @@ pub enum Series {
         y: Vec<f64>,
         /// Marker colour.
         color: Color,
-        /// Marker radius in pixels.
+        /// Marker radius in pixels (at most [`MAX_MARKER_SIZE`]).
         size: u32,
     },
 }
@@ -209,9 +209,9 @@ impl Series {
     /// The legend label.
     pub fn label(&self) -> &str {
         match self {
-            Series::Line { label, .. } | Series::Band { label, .. } | Series::Points { label, .. } => {
-                label
-            }
+            Series::Line { label, .. }
+            | Series::Band { label, .. }
+            | Series::Points { label, .. } => label,
         }
     }
 }
@@ -315,11 +315,7 @@ impl Figure {
     /// Renders the figure as an SVG document.
     pub fn render_svg(&self) -> Result<String> {
         let prepared = prepare::prepare(self)?;
-        render::render_svg(&prepared).map_err(|source| ReportError::Render {
-            format: ImageFormat::Svg,
-            path: PathBuf::new(),
-            source,
-        })
+        render::render_svg(&prepared, Path::new("<memory>"))
     }
 
     /// Renders and writes an SVG file atomically.
@@ -353,11 +349,7 @@ impl Figure {
     }
 
     fn write_svg(&self, prepared: &prepare::Prepared<'_>, path: &Path) -> Result<()> {
-        let text = render::render_svg(prepared).map_err(|source| ReportError::Render {
-            format: ImageFormat::Svg,
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = render::render_svg(prepared, path)?;
         write_atomic(path, text.as_bytes())
     }
 
@@ -366,11 +358,7 @@ impl Figure {
         // temporary file always ends in `.png`.
         let extension = Some(std::ffi::OsStr::new(ImageFormat::Png.extension()));
         write_via_temp_path_with_extension(path, extension, |temp| {
-            render::render_png(prepared, temp).map_err(|source| ReportError::Render {
-                format: ImageFormat::Png,
-                path: path.to_path_buf(),
-                source,
-            })
+            render::render_png(prepared, temp, path)
         })
     }
 }

@@ -10,14 +10,21 @@ use crate::error::{Axis, ReportError, Result};
 /// Series longer than this are thinned (every k-th point) for drawing.
 pub const MAX_DRAWN_POINTS: usize = 4_000;
 
+/// Largest marker radius accepted for [`Series::Points`], in pixels.
+pub const MAX_MARKER_SIZE: u32 = 64;
+
 /// Smallest grid cell (per panel) that still leaves room for axes.
 pub(crate) const MIN_CELL_WIDTH: u32 = 120;
 /// See [`MIN_CELL_WIDTH`].
 pub(crate) const MIN_CELL_HEIGHT: u32 = 90;
 
-/// Log axes are clamped to the normal `f64` range.
+/// Log axes are clamped to the normal `f64` range (data below `1e-307` on a
+/// log axis are not drawn).
 const LOG10_MAX: f64 = 308.0;
 const LOG10_MIN: f64 = -307.0;
+/// Widest log axis, in decades. The ratio of the axis ends must stay finite
+/// (plotters' log ticks divide them); data below the bottom is not drawn.
+const MAX_DECADES: f64 = 300.0;
 
 /// A validated figure, ready to be drawn.
 #[derive(Debug)]
@@ -98,7 +105,7 @@ fn usable(v: f64, scale: Scale) -> bool {
 /// Indices drawn for a series of `n` points: every k-th, plus the last.
 fn drawn_indices(n: usize) -> impl Iterator<Item = usize> {
     let stride = n.div_ceil(MAX_DRAWN_POINTS).max(1);
-    let last = (n > 0 && (n - 1) % stride != 0).then(|| n - 1);
+    let last = (n > 0 && !(n - 1).is_multiple_of(stride)).then(|| n - 1);
     (0..n).step_by(stride).chain(last)
 }
 
@@ -165,6 +172,15 @@ fn panel_stats(index: usize, panel: &Panel) -> Result<PanelStats> {
         positive_y: 0,
     };
     for series in &panel.series {
+        if let Series::Points { label, size, .. } = series
+            && *size > MAX_MARKER_SIZE
+        {
+            return Err(ReportError::InvalidStyle {
+                panel: index,
+                series: label.clone(),
+                problem: "marker size must be at most 64 pixels",
+            });
+        }
         match series {
             Series::Line { label, x, y, .. } | Series::Points { label, x, y, .. } => {
                 check_len(index, label, "y", x.len(), y.len())?;
@@ -220,12 +236,7 @@ fn panel_stats(index: usize, panel: &Panel) -> Result<PanelStats> {
     Ok(stats)
 }
 
-fn axis_range(
-    panel: usize,
-    axis: Axis,
-    extent: Extent,
-    scale: Scale,
-) -> Result<AxisRange> {
+fn axis_range(panel: usize, axis: Axis, extent: Extent, scale: Scale) -> Result<AxisRange> {
     let Extent { min, max } = extent;
     match scale {
         Scale::Linear => {
@@ -241,7 +252,11 @@ fn axis_range(
             let magnitude = min.abs().max(max.abs());
             let pad = if span <= magnitude * 1e-9 {
                 // Constant (or numerically constant) data.
-                if magnitude > 0.0 { magnitude * 0.1 } else { 1.0 }
+                if magnitude > 0.0 {
+                    magnitude * 0.1
+                } else {
+                    1.0
+                }
             } else {
                 span * 0.05
             };
@@ -260,12 +275,14 @@ fn axis_range(
             let (lmin, lmax) = (min.log10(), max.log10());
             let span = lmax - lmin;
             let pad = if span <= 1e-9 { 0.5 } else { span * 0.05 };
-            let mut lo = (lmin - pad).max(LOG10_MIN);
             let hi = (lmax + pad).min(LOG10_MAX);
+            let mut lo = (lmin - pad).max(LOG10_MIN).max(hi - MAX_DECADES);
             // Make sure a power of ten lies inside, or the axis gets no labels.
             if hi.floor() < lo {
                 lo = lo.floor();
             }
+            // Only when all data lie below 1e-307 (and will not be drawn).
+            let hi = hi.max(lo + 1.0);
             Ok(AxisRange {
                 lo: 10f64.powf(lo),
                 hi: 10f64.powf(hi),
@@ -275,8 +292,16 @@ fn axis_range(
     }
 }
 
+/// Whether `v` can be placed on `axis`: finite, and on a log axis within the
+/// axis (which excludes non-positive values, and values cut off by the
+/// limits on log axes).
+fn on_axis(v: f64, axis: AxisRange) -> bool {
+    v.is_finite() && (axis.scale == Scale::Linear || (axis.lo..=axis.hi).contains(&v))
+}
+
 fn geometry<'a>(series: &'a Series, x_axis: AxisRange, y_axis: AxisRange) -> Geometry<'a> {
-    let (xs, ys) = (x_axis.scale, y_axis.scale);
+    let usable = |v: f64, axis: AxisRange| on_axis(v, axis);
+    let (xs, ys) = (x_axis, y_axis);
     match series {
         Series::Line {
             label,
@@ -468,7 +493,11 @@ pub(crate) fn prepare(figure: &Figure) -> Result<Prepared<'_>> {
         }
         if stats.x.is_empty() || stats.y.is_empty() {
             // Positive x and positive y exist, but never in the same point.
-            let axis = if panel.y_scale == Scale::Log { Axis::Y } else { Axis::X };
+            let axis = if panel.y_scale == Scale::Log {
+                Axis::Y
+            } else {
+                Axis::X
+            };
             return Err(non_positive(axis));
         }
         let x = axis_range(index, Axis::X, stats.x, panel.x_scale)?;
@@ -508,20 +537,46 @@ mod tests {
 
     #[test]
     fn linear_range_has_margin_and_handles_constants() {
-        let r = axis_range(0, Axis::Y, Extent { min: 0.0, max: 10.0 }, Scale::Linear).expect("r");
+        let r = axis_range(
+            0,
+            Axis::Y,
+            Extent {
+                min: 0.0,
+                max: 10.0,
+            },
+            Scale::Linear,
+        )
+        .expect("r");
         assert!(r.lo < 0.0 && r.hi > 10.0 && r.hi < 11.0);
         let r = axis_range(0, Axis::Y, Extent { min: 5.0, max: 5.0 }, Scale::Linear).expect("r");
         assert!(r.lo < 5.0 && r.hi > 5.0);
         let r = axis_range(0, Axis::Y, Extent { min: 0.0, max: 0.0 }, Scale::Linear).expect("r");
         assert_eq!((r.lo, r.hi), (-1.0, 1.0));
-        let err = axis_range(0, Axis::X, Extent { min: -f64::MAX, max: f64::MAX }, Scale::Linear)
-            .expect_err("overflow");
-        assert!(matches!(err, ReportError::AxisRangeOverflow { axis: Axis::X, .. }));
+        let err = axis_range(
+            0,
+            Axis::X,
+            Extent {
+                min: -f64::MAX,
+                max: f64::MAX,
+            },
+            Scale::Linear,
+        )
+        .expect_err("overflow");
+        assert!(matches!(
+            err,
+            ReportError::AxisRangeOverflow { axis: Axis::X, .. }
+        ));
     }
 
     #[test]
     fn log_range_contains_a_power_of_ten() {
-        for (min, max) in [(2.0, 5.0), (3.0, 3.0), (1e-9, 1e3), (0.02, 0.05), (1e300, 1e308)] {
+        for (min, max) in [
+            (2.0, 5.0),
+            (3.0, 3.0),
+            (1e-9, 1e3),
+            (0.02, 0.05),
+            (1e300, 1e308),
+        ] {
             let r = axis_range(0, Axis::Y, Extent { min, max }, Scale::Log).expect("r");
             assert!(r.lo > 0.0 && r.hi.is_finite() && r.lo <= min && r.hi >= max.min(1e308));
             let has_decade = (r.lo.log10().ceil() as i32..=r.hi.log10().floor() as i32)

@@ -5,19 +5,88 @@
 //! enough digits to tell neighbouring ticks apart: `0.5, 1.0, 1.5`,
 //! `2e-5, 4e-5`, `1e-3, 1e-2`, never `0.30000000000000004`.
 
-use plotters::coord::combinators::{IntoLogRange, LogCoord};
 use plotters::coord::ranged1d::Ranged;
 use plotters::coord::types::RangedCoordf64;
 
 use super::Scale;
 use super::prepare::AxisRange;
 
-/// The tick values plotters will label for `range` with at most `max_ticks`.
+/// The labelled tick values for `range` with at most `max_ticks` ticks.
+///
+/// Linear axes use plotters' own key points (so these are exactly the ticks
+/// the mesh draws); log axes use [`log_ticks`], which the renderer installs
+/// explicitly.
 pub(crate) fn tick_values(range: AxisRange, max_ticks: usize) -> Vec<f64> {
     match range.scale {
         Scale::Linear => RangedCoordf64::from(range.lo..range.hi).key_points(max_ticks),
-        Scale::Log => LogCoord::from((range.lo..range.hi).log_scale()).key_points(max_ticks),
+        Scale::Log => log_ticks(range.lo, range.hi, max_ticks).bold,
     }
+}
+
+/// Tick positions of a log axis.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct LogTicks {
+    /// Labelled ticks with bold grid lines.
+    pub bold: Vec<f64>,
+    /// Unlabelled ticks with light grid lines.
+    pub light: Vec<f64>,
+}
+
+/// Log-axis ticks for `[lo, hi]` (`0 < lo < hi`), at most `max_ticks` labelled.
+///
+/// plotters' own log key points drop every tick below `f64::EPSILON` and
+/// misbehave when `hi / lo` overflows, so we place them ourselves: powers of
+/// ten (every s-th decade when there are too many), plus 2× and 5× multiples
+/// when the axis spans few decades.
+pub(crate) fn log_ticks(lo: f64, hi: f64, max_ticks: usize) -> LogTicks {
+    let max_ticks = max_ticks.max(2);
+    let inside = |v: f64| v >= lo * (1.0 - 1e-9) && v <= hi * (1.0 + 1e-9);
+    let first = (lo.log10() - 1e-9).ceil() as i32;
+    let last = (hi.log10() + 1e-9).floor() as i32;
+    let decades: Vec<i32> = (first..=last).collect();
+    // Parsing gives the correctly rounded power (`powi` is off by an ulp
+    // for large |k|).
+    let power = |k: i32| format!("1e{k}").parse::<f64>().unwrap_or(f64::NAN);
+    // Multiples of the decades just below and inside the range.
+    let multiples = |factors: &[f64]| -> Vec<f64> {
+        let mut v: Vec<f64> = (first - 1..=last)
+            .flat_map(|k| factors.iter().map(move |&m| m * power(k)))
+            .filter(|&v| inside(v))
+            .collect();
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    let n = decades.len();
+    if n > max_ticks {
+        let stride = n.div_ceil(max_ticks) as i32;
+        let bold = decades
+            .iter()
+            .filter(|&&k| k.rem_euclid(stride) == 0)
+            .map(|&k| power(k))
+            .collect();
+        let light = if n <= 60 {
+            decades.iter().map(|&k| power(k)).collect()
+        } else {
+            Vec::new()
+        };
+        return LogTicks { bold, light };
+    }
+    let light = if n <= 30 {
+        multiples(&[2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0])
+    } else {
+        Vec::new()
+    };
+    let with_125 = multiples(&[1.0, 2.0, 5.0]);
+    let bold = if n >= 2 && (with_125.len() > max_ticks || n >= 4) {
+        decades.iter().map(|&k| power(k)).collect()
+    } else if with_125.len() <= max_ticks && with_125.len() >= 2 {
+        with_125
+    } else {
+        let all = multiples(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
+        let stride = all.len().div_ceil(max_ticks).max(1);
+        all.into_iter().step_by(stride).collect()
+    };
+    LogTicks { bold, light }
 }
 
 /// How to print the labels of one axis.
@@ -161,10 +230,22 @@ mod tests {
     #[test]
     fn log_labels() {
         let l = labels(1e-6, 1e2, Scale::Log, 10);
-        assert!(l.contains(&"1e-6".to_owned()), "{l:?}");
+        assert!(l.contains(&"1e-5".to_owned()), "{l:?}");
         assert!(l.contains(&"0.01".to_owned()), "{l:?}");
         assert!(l.contains(&"100".to_owned()), "{l:?}");
         let l = labels(1.0, 5.0, Scale::Log, 10);
         assert!(l.len() >= 2, "{l:?}");
+        // Ticks far below f64::EPSILON are kept (plotters drops them).
+        let l = labels(1e-40, 1.0, Scale::Log, 6);
+        assert!(
+            l.contains(&"1e-40".to_owned()) || l.contains(&"1e-35".to_owned()),
+            "{l:?}"
+        );
+        assert!(l.len() >= 4 && l.len() <= 6, "{l:?}");
+        // Huge ranges do not hang and stay within the limit.
+        let t = log_ticks(1e-300, 1e300, 8);
+        assert!(t.bold.len() <= 8 && t.bold.len() >= 4, "{t:?}");
+        let l = labels(3.0, 40.0, Scale::Log, 10);
+        assert_eq!(l, ["5", "10", "20"], "{l:?}");
     }
 }
