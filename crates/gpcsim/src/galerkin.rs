@@ -150,17 +150,20 @@ struct QuadraticBlock {
     rows: Vec<u32>,
     /// Per row: diagonal entries (j, j) ...
     diag_start: Vec<u32>,
-    diag_j: Vec<u16>,
+    /// Offsets `j * involved.len()` into the interleaved coefficients.
+    diag_j: Vec<u32>,
     diag_v: Vec<f64>,
     /// ... and strictly upper entries (j < k), each standing for (j,k) and (k,j).
     off_start: Vec<u32>,
-    off_jk: Vec<(u16, u16)>,
+    off_jk: Vec<(u32, u32)>,
     off_v: Vec<f64>,
     /// States that appear in some product; their coefficients are interleaved per step as
     /// `X[j*involved.len() + a]` so that one entry's operands share cache lines.
     involved: Vec<usize>,
-    /// (product slot, local index of state a, local index of state b) into `involved`.
-    pairs: Vec<(usize, usize, usize)>,
+    /// (product slot, offset of state a, offset of state b) into an interleaved row; squares
+    /// (a == b) and cross products are kept apart for their kernels.
+    squares: Vec<(usize, usize, usize)>,
+    crosses: Vec<(usize, usize, usize)>,
 }
 
 /// A product `left * state` for monomials of degree >= 3.
@@ -400,7 +403,8 @@ impl Galerkin {
                 off_jk: Vec::new(),
                 off_v: Vec::new(),
                 involved: Vec::new(),
-                pairs: Vec::new(),
+                squares: Vec::new(),
+                crosses: Vec::new(),
             };
             let mut used = 0usize;
             for &r in &rows {
@@ -408,10 +412,10 @@ impl Galerkin {
                     let (j, k) = (idx[0], idx[1]);
                     used += 1;
                     if j == k {
-                        block.diag_j.push(j as u16);
+                        block.diag_j.push(j);
                         block.diag_v.push(v);
                     } else if j < k {
-                        block.off_jk.push((j as u16, k as u16));
+                        block.off_jk.push((j, k));
                         block.off_v.push(v);
                     }
                 }
@@ -425,21 +429,54 @@ impl Galerkin {
                 ),
                 nonzeros: used,
             });
+            // Squared states first, in order, so that square p reads lane p of an interleaved row.
+            for (mono, _, _) in &quad {
+                let f = mono.factors();
+                if f[0] == f[1] && !block.involved.contains(&f[0]) {
+                    block.involved.push(f[0]);
+                }
+            }
+            for (mono, _, _) in &quad {
+                let f = mono.factors();
+                for &v in &f {
+                    if !block.involved.contains(&v) {
+                        block.involved.push(v);
+                    }
+                }
+            }
             for (mono, _, _) in &quad {
                 let f = mono.factors();
                 let slot = product_lens.len();
                 product_lens.push(b_out.len());
                 product_slots.insert(mono.clone(), slot);
-                let mut local = |state: usize| match block.involved.iter().position(|&v| v == state)
-                {
-                    Some(i) => i,
-                    None => {
-                        block.involved.push(state);
-                        block.involved.len() - 1
-                    }
+                let local = |state: usize| {
+                    block
+                        .involved
+                        .iter()
+                        .position(|&v| v == state)
+                        .expect("every factor is involved")
                 };
                 let (a, b) = (local(f[0]), local(f[1]));
-                block.pairs.push((slot, a, b));
+                if a == b {
+                    block.squares.push((slot, a, b));
+                } else {
+                    block.crosses.push((slot, a, b));
+                }
+            }
+            // Square p of the block is the square of local state p.
+            block.squares.sort_by_key(|&(_, a, _)| a);
+            // Entries address the interleaved coefficients X[j*ns + a]: store j*ns.
+            let ns = block.involved.len() as u32;
+            assert!(
+                (m as u64) * (ns as u64) < u32::MAX as u64,
+                "interleaved offsets fit u32"
+            );
+            for j in &mut block.diag_j {
+                *j *= ns;
+            }
+            for (j, k) in &mut block.off_jk {
+                *j *= ns;
+                *k *= ns;
             }
             Some(block)
         };
@@ -943,77 +980,136 @@ fn quadratic_products<C: FlopCounter>(
     products: &mut [Vec<f64>],
     counter: &mut C,
 ) {
-    const MAX_FUSED: usize = 8;
+    const MAX_FUSED: usize = 4;
     let ns = block.involved.len();
+    assert_eq!(
+        interleaved.len(),
+        ns * m,
+        "interleaved buffer sized for the block"
+    );
     for (a, &state) in block.involved.iter().enumerate() {
         for (j, v) in x[state * m..(state + 1) * m].iter().enumerate() {
             interleaved[j * ns + a] = *v;
         }
     }
     let xi = &*interleaved;
-    for chunk in block.pairs.chunks(MAX_FUSED) {
-        match chunk.len() {
-            1 => fused_rows::<1, C>(block, chunk, xi, ns, products, counter),
-            2 => fused_rows::<2, C>(block, chunk, xi, ns, products, counter),
-            3 => fused_rows::<3, C>(block, chunk, xi, ns, products, counter),
-            4 => fused_rows::<4, C>(block, chunk, xi, ns, products, counter),
-            5 => fused_rows::<5, C>(block, chunk, xi, ns, products, counter),
-            6 => fused_rows::<6, C>(block, chunk, xi, ns, products, counter),
-            7 => fused_rows::<7, C>(block, chunk, xi, ns, products, counter),
-            _ => fused_rows::<8, C>(block, chunk, xi, ns, products, counter),
-        }
+    // Squares and cross products have different kernels; both kinds are fused in one pass.
+    let (mut sq, mut cr) = (block.squares.as_slice(), block.crosses.as_slice());
+    while !sq.is_empty() || !cr.is_empty() {
+        let (s_now, s_rest) = sq.split_at(sq.len().min(MAX_FUSED));
+        let (c_now, c_rest) = cr.split_at(cr.len().min(MAX_FUSED));
+        sq = s_rest;
+        cr = c_rest;
+        dispatch_fused(block, s_now, c_now, xi, products, counter);
     }
 }
 
-/// `P` products at once, so that the accumulators stay in registers and the loop over pairs unrolls.
-fn fused_rows<const P: usize, C: FlopCounter>(
+/// Calls the kernel specialised for the number of squares and of cross products.
+fn dispatch_fused<C: FlopCounter>(
     block: &QuadraticBlock,
-    chunk: &[(usize, usize, usize)],
+    squares: &[(usize, usize, usize)],
+    crosses: &[(usize, usize, usize)],
     xi: &[f64],
-    ns: usize,
     products: &mut [Vec<f64>],
     counter: &mut C,
 ) {
-    let mut a = [0usize; P];
-    let mut b = [0usize; P];
-    let mut square = [false; P];
-    let mut flops_per_off = 0u64;
-    for p in 0..P {
-        a[p] = chunk[p].1;
-        b[p] = chunk[p].2;
-        square[p] = a[p] == b[p];
-        flops_per_off += if square[p] { 3 } else { 5 };
+    macro_rules! arms {
+        ($(($s:literal, $c:literal)),*) => {
+            match (squares.len(), crosses.len()) {
+                $(($s, $c) => fused_rows::<$s, $c, C>(block, squares, crosses, xi, products, counter),)*
+                _ => unreachable!("chunks are at most MAX_FUSED long"),
+            }
+        };
     }
+    arms!(
+        (0, 1),
+        (0, 2),
+        (0, 3),
+        (0, 4),
+        (1, 0),
+        (1, 1),
+        (1, 2),
+        (1, 3),
+        (1, 4),
+        (2, 0),
+        (2, 1),
+        (2, 2),
+        (2, 3),
+        (2, 4),
+        (3, 0),
+        (3, 1),
+        (3, 2),
+        (3, 3),
+        (3, 4),
+        (4, 0),
+        (4, 1),
+        (4, 2),
+        (4, 3),
+        (4, 4)
+    )
+}
+
+/// `S` squares and `X` cross products at once, so that the accumulators stay in registers and
+/// the loops over products unroll.
+fn fused_rows<const S: usize, const X: usize, C: FlopCounter>(
+    block: &QuadraticBlock,
+    squares: &[(usize, usize, usize)],
+    crosses: &[(usize, usize, usize)],
+    xi: &[f64],
+    products: &mut [Vec<f64>],
+    counter: &mut C,
+) {
+    // Squares are of local states 0, 1, .. in order (see the block's construction): square p
+    // reads lane (chunk offset + p), contiguous, so the loop over p vectorises.
+    let s0 = squares.first().map_or(0, |s| s.1);
+    debug_assert!(squares.iter().enumerate().all(|(p, s)| s.1 == s0 + p));
+    let ca: [usize; X] = std::array::from_fn(|p| crosses[p].1);
+    let cb: [usize; X] = std::array::from_fn(|p| crosses[p].2);
     for (r, &row) in block.rows.iter().enumerate() {
-        let mut diag = [0.0f64; P];
-        let mut off = [0.0f64; P];
+        let mut sd = [0.0f64; S];
+        let mut so = [0.0f64; S];
+        let mut cd = [0.0f64; X];
+        let mut co = [0.0f64; X];
         let (ds, de) = (
             block.diag_start[r] as usize,
             block.diag_start[r + 1] as usize,
         );
         let (os, oe) = (block.off_start[r] as usize, block.off_start[r + 1] as usize);
         for (&j, &v) in block.diag_j[ds..de].iter().zip(&block.diag_v[ds..de]) {
-            let xj = &xi[j as usize * ns..j as usize * ns + ns];
-            for p in 0..P {
-                diag[p] += v * xj[a[p]] * xj[b[p]];
+            let j = j as usize;
+            // SAFETY: offsets are j*ns with j < M and every local state index < ns (checked
+            // when the block was built), and `xi` holds M*ns entries.
+            unsafe {
+                for p in 0..S {
+                    let xa = *xi.get_unchecked(j + s0 + p);
+                    sd[p] += v * xa * xa;
+                }
+                for p in 0..X {
+                    cd[p] += v * xi.get_unchecked(j + ca[p]) * xi.get_unchecked(j + cb[p]);
+                }
             }
         }
         for (&(j, k), &v) in block.off_jk[os..oe].iter().zip(&block.off_v[os..oe]) {
-            let xj = &xi[j as usize * ns..j as usize * ns + ns];
-            let xk = &xi[k as usize * ns..k as usize * ns + ns];
-            for p in 0..P {
-                // (j,k) and (k,j) together: a square doubles once at the end.
-                off[p] += if square[p] {
-                    v * xj[a[p]] * xk[a[p]]
-                } else {
-                    v * (xj[a[p]] * xk[b[p]] + xk[a[p]] * xj[b[p]])
-                };
+            let (j, k) = (j as usize, k as usize);
+            // SAFETY: as above. (j,k) stands for (k,j) too: squares double at the end.
+            unsafe {
+                for p in 0..S {
+                    so[p] += v * xi.get_unchecked(j + s0 + p) * xi.get_unchecked(k + s0 + p);
+                }
+                for p in 0..X {
+                    co[p] += v
+                        * (xi.get_unchecked(j + ca[p]) * xi.get_unchecked(k + cb[p])
+                            + xi.get_unchecked(k + ca[p]) * xi.get_unchecked(j + cb[p]));
+                }
             }
         }
-        counter.add(P as u64 * (3 * (de - ds) as u64 + 2) + flops_per_off * (oe - os) as u64);
-        for p in 0..P {
-            let off = if square[p] { 2.0 * off[p] } else { off[p] };
-            products[chunk[p].0][row as usize] = diag[p] + off;
+        let (nd, no) = ((de - ds) as u64, (oe - os) as u64);
+        counter.add(S as u64 * (3 * nd + 3 * no + 2) + X as u64 * (3 * nd + 5 * no + 1));
+        for p in 0..S {
+            products[squares[p].0][row as usize] = sd[p] + 2.0 * so[p];
+        }
+        for p in 0..X {
+            products[crosses[p].0][row as usize] = cd[p] + co[p];
         }
     }
 }
