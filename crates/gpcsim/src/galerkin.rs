@@ -1049,6 +1049,8 @@ fn dispatch_fused<C: FlopCounter>(
     )
 }
 
+// Index loops over the const-sized accumulators are what lets them unroll into registers.
+#[allow(clippy::needless_range_loop)]
 /// `S` squares and `X` cross products at once, so that the accumulators stay in registers and
 /// the loops over products unroll.
 fn fused_rows<const S: usize, const X: usize, C: FlopCounter>(

@@ -231,9 +231,11 @@ impl<'a> TensorBuilder<'a> {
                 (0..table.len() / block)
                     .map(|prefix| {
                         let base = prefix * block;
-                        let mut list = PairList::default();
-                        list.min_k = usize::MAX;
-                        list.min_l = usize::MAX;
+                        let mut list = PairList {
+                            entries: Vec::new(),
+                            min_k: usize::MAX,
+                            min_l: usize::MAX,
+                        };
                         for k in 0..=pk {
                             for l in 0..=pl {
                                 let v = table[base + k * self.strides[order - 2] + l];
@@ -479,9 +481,9 @@ impl TensorBuilder<'_> {
         let (cap_k, cap_l) = (self.max_degree[order - 2], self.max_degree[order - 1]);
         scratch.rest_min[0] = 0;
         scratch.rest_min_l[0] = 0;
-        for d in 0..dims {
+        for (d, per_prefix) in lists.iter().enumerate().take(dims) {
             let prefix = scratch.flats[level + d] / block;
-            let list = &lists[d][prefix];
+            let list = &per_prefix[prefix];
             if list.entries.is_empty() {
                 return;
             }
