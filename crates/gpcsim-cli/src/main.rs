@@ -3,6 +3,8 @@
 
 mod commands;
 mod output;
+mod progress;
+mod study;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -17,9 +19,22 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// The truck launch study: stochastic Galerkin against a Monte Carlo baseline (the main job).
+    Launch(commands::launch::LaunchArgs),
+    /// Convergence and cost: gPC degrees and Monte Carlo sizes against a high-degree reference.
+    Convergence(commands::convergence::ConvergenceArgs),
+    /// Any model file, by Galerkin, collocation or Monte Carlo.
+    Run(commands::run::RunArgs),
+    /// Print an embedded model file.
+    Model(commands::model::ModelArgs),
+    /// A Gauss rule of an Askey family as node,weight CSV.
     Quad(commands::quad::QuadArgs),
+    /// The multi-indices of a basis.
     Basis(commands::basis::BasisArgs),
+    /// Build a sparse Galerkin tensor: size, nonzeros, build time.
     Tensor(commands::tensor::TensorArgs),
+    /// Measure the speed targets.
+    Bench(commands::bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -45,6 +60,11 @@ fn main() -> ExitCode {
         }
     };
     let result = match cli.command {
+        Command::Launch(args) => commands::launch::run(args),
+        Command::Convergence(args) => commands::convergence::run(args),
+        Command::Run(args) => commands::run::run(args),
+        Command::Model(args) => commands::model::run(args),
+        Command::Bench(args) => commands::bench::run(args),
         Command::Quad(args) => commands::quad::run(args),
         Command::Basis(args) => commands::basis::run(args),
         Command::Tensor(args) => commands::tensor::run(args),

@@ -30,7 +30,11 @@ fn state_label(system: &System, s: usize) -> String {
 }
 
 /// `t,<state>_mean,<state>_std,...`
-pub fn write_stats_csv(path: &Path, system: &System, stats: &Statistics) -> anyhow::Result<PathBuf> {
+pub fn write_stats_csv(
+    path: &Path,
+    system: &System,
+    stats: &Statistics,
+) -> anyhow::Result<PathBuf> {
     let mut header = vec!["t".to_string()];
     for s in &system.states {
         header.push(format!("{}_mean", s.name));
@@ -51,7 +55,11 @@ pub fn write_stats_csv(path: &Path, system: &System, stats: &Statistics) -> anyh
 }
 
 /// `t,state,input,first,total`
-pub fn write_sobol_csv(path: &Path, system: &System, sobol: &SobolTrajectory) -> anyhow::Result<PathBuf> {
+pub fn write_sobol_csv(
+    path: &Path,
+    system: &System,
+    sobol: &SobolTrajectory,
+) -> anyhow::Result<PathBuf> {
     let mut out = CsvOut::create(path, &["t", "state", "input", "first", "total"])?;
     for r in 0..sobol.times.len() {
         let t = format_f64(sobol.times[r]);
@@ -83,7 +91,9 @@ pub fn write_discrepancy_csv(
     for r in 0..primary.len().min(baseline.len()) {
         let mut row = vec![format_f64(primary.times[r])];
         for s in 0..primary.states {
-            row.push(format_opt_f64(primary.mean_discrepancy_percent(baseline, r, s)));
+            row.push(format_opt_f64(
+                primary.mean_discrepancy_percent(baseline, r, s),
+            ));
         }
         out.row(&row)?;
     }
@@ -103,30 +113,67 @@ pub fn stats_figure(results: &StudyResults) -> Figure {
     let blue = Color::palette(0);
     let orange = Color::palette(1);
     for s in 0..n {
-        let mut panel = Panel::new(system.states[s].name.clone(), "time [s]", state_label(system, s));
+        let mut panel = Panel::new(
+            system.states[s].name.clone(),
+            "time [s]",
+            state_label(system, s),
+        );
+        panel = add_band(
+            panel,
+            results.primary,
+            s,
+            &results.primary_label,
+            blue,
+            false,
+        );
         if let Some(b) = results.baseline {
             panel = add_band(panel, b, s, &results.baseline_label, orange, true);
         }
-        panel = add_band(panel, results.primary, s, &results.primary_label, blue, false);
         fig = fig.with_panel(panel);
     }
     fig
 }
 
-fn add_band(panel: Panel, stats: &Statistics, s: usize, label: &str, color: Color, dashed: bool) -> Panel {
+fn add_band(
+    panel: Panel,
+    stats: &Statistics,
+    s: usize,
+    label: &str,
+    color: Color,
+    baseline: bool,
+) -> Panel {
     let t = stats.times.clone();
     let mean = stats.mean_series(s);
     let std = stats.std_series(s);
     let lower: Vec<f64> = mean.iter().zip(&std).map(|(m, d)| m - 2.0 * d).collect();
     let upper: Vec<f64> = mean.iter().zip(&std).map(|(m, d)| m + 2.0 * d).collect();
-    let line = if dashed {
-        Series::dashed(format!("{label} mean"), t.clone(), mean, color)
+    if baseline {
+        // The baseline is drawn as dashed edges on top, so that both bands stay visible.
+        panel
+            .with_series(Series::dashed(
+                format!("{label} mean"),
+                t.clone(),
+                mean,
+                color,
+            ))
+            .with_series(Series::dashed(
+                format!("{label} ± 2σ"),
+                t.clone(),
+                lower,
+                color,
+            ))
+            .with_series(Series::dashed("", t, upper, color))
     } else {
-        Series::line(format!("{label} mean"), t.clone(), mean, color)
-    };
-    panel
-        .with_series(Series::band(format!("{label} ± 2σ"), t, lower, upper, color))
-        .with_series(line)
+        panel
+            .with_series(Series::band(
+                format!("{label} ± 2σ"),
+                t.clone(),
+                lower,
+                upper,
+                color,
+            ))
+            .with_series(Series::line(format!("{label} mean"), t, mean, color))
+    }
 }
 
 /// Percentage discrepancy of the means over time (the paper's Fig. 3), log scale.
@@ -149,9 +196,17 @@ pub fn discrepancy_figure(results: &StudyResults, baseline: &Statistics) -> Figu
                 d.push(v);
             }
         }
-        let scale = if d.is_empty() { Scale::Linear } else { Scale::Log };
-        let mut panel = Panel::new(system.states[s].name.clone(), "time [s]", "discrepancy of the mean [%]")
-            .with_scales(Scale::Linear, scale);
+        let scale = if d.is_empty() {
+            Scale::Linear
+        } else {
+            Scale::Log
+        };
+        let mut panel = Panel::new(
+            system.states[s].name.clone(),
+            "time [s]",
+            "discrepancy of the mean [%]",
+        )
+        .with_scales(Scale::Linear, scale);
         if d.is_empty() {
             // Means identical everywhere: draw the zero line.
             t = results.primary.times.clone();
@@ -174,10 +229,21 @@ pub fn sobol_figure(system: &System, sobol: &SobolTrajectory) -> Figure {
     )
     .with_columns(if n > 1 { 2 } else { 1 });
     for s in 0..n {
-        let mut panel = Panel::new(system.states[s].name.clone(), "time [s]", "total Sobol' index [-]");
+        let mut panel = Panel::new(
+            system.states[s].name.clone(),
+            "time [s]",
+            "total Sobol' index [-]",
+        );
         for (j, input) in system.inputs.iter().enumerate() {
-            let y: Vec<f64> = (0..sobol.times.len()).map(|r| sobol.total(r, s, j)).collect();
-            panel = panel.with_series(Series::line(input.name.clone(), sobol.times.clone(), y, Color::palette(j)));
+            let y: Vec<f64> = (0..sobol.times.len())
+                .map(|r| sobol.total(r, s, j))
+                .collect();
+            panel = panel.with_series(Series::line(
+                input.name.clone(),
+                sobol.times.clone(),
+                y,
+                Color::palette(j),
+            ));
         }
         fig = fig.with_panel(panel);
     }
@@ -185,16 +251,30 @@ pub fn sobol_figure(system: &System, sobol: &SobolTrajectory) -> Figure {
 }
 
 /// Writes every table and figure of a study into `dir`; returns the paths written.
-pub fn write_all(dir: &Path, results: &StudyResults, summary: &serde_json::Value) -> anyhow::Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create output directory {}", dir.display()))?;
+pub fn write_all(
+    dir: &Path,
+    results: &StudyResults,
+    summary: &serde_json::Value,
+) -> anyhow::Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create output directory {}", dir.display()))?;
     let system = results.system;
-    let mut written = vec![write_stats_csv(&dir.join("stats.csv"), system, results.primary)?];
+    let mut written = vec![write_stats_csv(
+        &dir.join("stats.csv"),
+        system,
+        results.primary,
+    )?];
     if let Some(sobol) = results.sobol {
         written.push(write_sobol_csv(&dir.join("sobol.csv"), system, sobol)?);
     }
     if let Some(b) = results.baseline {
         written.push(write_stats_csv(&dir.join("mc_stats.csv"), system, b)?);
-        written.push(write_discrepancy_csv(&dir.join("discrepancy.csv"), system, results.primary, b)?);
+        written.push(write_discrepancy_csv(
+            &dir.join("discrepancy.csv"),
+            system,
+            results.primary,
+            b,
+        )?);
     }
     gpcsim_report::json::write_json_atomic(&dir.join("summary.json"), summary)?;
     written.push(dir.join("summary.json"));

@@ -10,12 +10,16 @@
 //! whose statistics and Sobol' indices come from [`pce`].
 
 pub mod basis;
+pub mod collocation;
+pub mod convergence;
 pub mod distribution;
 pub mod family;
 pub mod galerkin;
 pub mod launch;
+pub mod montecarlo;
 pub mod pce;
 pub mod quadrature;
+pub mod simulate;
 pub mod stats;
 pub mod system;
 pub mod tensor;

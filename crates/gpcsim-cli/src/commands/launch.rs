@@ -66,13 +66,16 @@ impl From<IntegratorName> for Integrator {
 
 /// Reads a params file: every key must be a parameter of the spec.
 pub fn read_params(path: &Path) -> anyhow::Result<TruckParams> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read params file {}", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read params file {}", path.display()))?;
     parse_params(&text).with_context(|| format!("params file {}", path.display()))
 }
 
 /// Parses params text, naming the unknown or malformed parameter.
 pub fn parse_params(text: &str) -> anyhow::Result<TruckParams> {
-    let table: toml::Table = text.parse().map_err(|e: toml::de::Error| anyhow::anyhow!("{}", e.message()))?;
+    let table: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| anyhow::anyhow!("{}", e.message()))?;
     let defaults = serde_json::to_value(TruckParams::default())?;
     let known = defaults.as_object().expect("params serialize to an object");
     for (key, value) in &table {
@@ -101,18 +104,19 @@ pub fn parse_params(text: &str) -> anyhow::Result<TruckParams> {
         }
     }
     // Integers are numbers too: normalise before the typed read.
-    let normalised: toml::Table = table
-        .into_iter()
-        .map(|(k, v)| (k, to_float(v)))
-        .collect();
-    let params: TruckParams = normalised.try_into().map_err(|e: toml::de::Error| anyhow::anyhow!("{}", e.message()))?;
+    let normalised: toml::Table = table.into_iter().map(|(k, v)| (k, to_float(v))).collect();
+    let params: TruckParams = normalised
+        .try_into()
+        .map_err(|e: toml::de::Error| anyhow::anyhow!("{}", e.message()))?;
     Ok(params)
 }
 
 fn to_float(v: toml::Value) -> toml::Value {
     match v {
         toml::Value::Integer(i) => toml::Value::Float(i as f64),
-        toml::Value::Table(t) => toml::Value::Table(t.into_iter().map(|(k, v)| (k, to_float(v))).collect()),
+        toml::Value::Table(t) => {
+            toml::Value::Table(t.into_iter().map(|(k, v)| (k, to_float(v))).collect())
+        }
         other => other,
     }
 }
@@ -138,7 +142,11 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
         steps,
         system.grid.dt(),
         args.degree,
-        if args.no_mc { String::new() } else { format!(", Monte Carlo {} samples", args.mc) }
+        if args.no_mc {
+            String::new()
+        } else {
+            format!(", Monte Carlo {} samples", args.mc)
+        }
     );
     let galerkin = Galerkin::new(&system, args.degree)?;
     let run = galerkin.run()?;
@@ -168,7 +176,8 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
                 "std": mc.stats.std(last, s),
                 "standard_error_of_mean": mc.stats.std(last, s) / (mc.samples as f64).sqrt(),
             });
-            entry["discrepancy_percent"] = json!(stats.mean_discrepancy_percent(&mc.stats, last, s));
+            entry["discrepancy_percent"] =
+                json!(stats.mean_discrepancy_percent(&mc.stats, last, s));
         }
         at_end.insert(name.to_string(), entry);
     }
@@ -201,7 +210,8 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
             "threads": rayon::current_num_threads(),
         });
         summary["speedup_wall"] = json!(mc.wall_seconds / gpc_seconds);
-        summary["flops_ratio_per_step"] = json!(mc.flops_total_per_step as f64 / galerkin.flops_per_step() as f64);
+        summary["flops_ratio_per_step"] =
+            json!(mc.flops_total_per_step as f64 / galerkin.flops_per_step() as f64);
     }
     let results = StudyResults {
         system: &system,
@@ -209,7 +219,9 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
         primary: &stats,
         sobol: Some(&sobol),
         baseline: mc.as_ref().map(|m| &m.stats),
-        baseline_label: mc.as_ref().map_or(String::new(), |m| format!("MC N={}", m.samples)),
+        baseline_label: mc
+            .as_ref()
+            .map_or(String::new(), |m| format!("MC N={}", m.samples)),
     };
     let written = study::write_all(&args.out, &results, &summary)?;
 
@@ -233,7 +245,14 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
         rows.push(row);
     }
     let header: Vec<&str> = if mc.is_some() {
-        vec!["state", "gPC mean", "gPC std", "MC mean", "MC std", "discrepancy %"]
+        vec![
+            "state",
+            "gPC mean",
+            "gPC std",
+            "MC mean",
+            "MC std",
+            "discrepancy %",
+        ]
     } else {
         vec!["state", "gPC mean", "gPC std"]
     };
@@ -280,7 +299,9 @@ mod tests {
         assert!(e.contains("I_ee"), "{e}");
         let e = parse_params("m = \"heavy\"").unwrap_err().to_string();
         assert!(e.contains("parameter m"), "{e}");
-        let e = parse_params("[c]\nmean = 1\nsigma = 2").unwrap_err().to_string();
+        let e = parse_params("[c]\nmean = 1\nsigma = 2")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("c.\"sigma\""), "{e}");
         let e = parse_params("c = 3").unwrap_err().to_string();
         assert!(e.contains("parameter c must be a table"), "{e}");

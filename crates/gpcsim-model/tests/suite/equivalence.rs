@@ -11,15 +11,31 @@ fn model_file_truck_reproduces_the_built_in_launch() {
     let model = gpcsim_model::parse(text, "truck-launch.toml").unwrap();
     let built = TruckParams::default().system(Integrator::Euler).unwrap();
     let degree = 3;
-    let a = Galerkin::new(&model.system, degree).unwrap().run().unwrap().trajectory.statistics();
-    let b = Galerkin::new(&built, degree).unwrap().run().unwrap().trajectory.statistics();
+    let a = Galerkin::new(&model.system, degree)
+        .unwrap()
+        .run()
+        .unwrap()
+        .trajectory
+        .statistics();
+    let b = Galerkin::new(&built, degree)
+        .unwrap()
+        .run()
+        .unwrap()
+        .trajectory
+        .statistics();
     assert_eq!(a.len(), b.len());
     for r in 0..a.len() {
         for s in 0..4 {
             let (ma, mb) = (a.mean(r, s), b.mean(r, s));
             let (sa, sb) = (a.std(r, s), b.std(r, s));
-            assert!((ma - mb).abs() <= 1e-12 * mb.abs().max(1e-300), "mean r={r} s={s}: {ma} vs {mb}");
-            assert!((sa - sb).abs() <= 1e-12 * sb.abs().max(1e-300), "std r={r} s={s}: {sa} vs {sb}");
+            assert!(
+                (ma - mb).abs() <= 1e-12 * mb.abs().max(1e-300),
+                "mean r={r} s={s}: {ma} vs {mb}"
+            );
+            assert!(
+                (sa - sb).abs() <= 1e-12 * sb.abs().max(1e-300),
+                "std r={r} s={s}: {sa} vs {sb}"
+            );
         }
     }
 }

@@ -26,3 +26,4 @@ impl Rng {
     }
 }
 mod equivalence;
+mod methods;

@@ -1,0 +1,153 @@
+//! `gpcsim bench`: the speed targets, measured (best of several runs), as a table.
+
+use clap::Args;
+use gpcsim::basis::Basis;
+use gpcsim::family::Family;
+use gpcsim::galerkin::Galerkin;
+use gpcsim::launch::{HandGalerkin, TruckParams};
+use gpcsim::montecarlo::MonteCarlo;
+use gpcsim::system::Integrator;
+use gpcsim::tensor::TensorBuilder;
+use std::time::Instant;
+
+/// Measures the speed targets: tensor builds, the Galerkin offline and online phases of the
+/// truck launch (online on one core), the compiled against the hand-written online step, and
+/// Monte Carlo with 10^6 samples on all cores.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Repetitions of each short measurement (the best is reported).
+    #[arg(long, default_value_t = 10)]
+    pub repeat: usize,
+    /// Monte Carlo samples (0 to skip).
+    #[arg(long, default_value_t = 1_000_000)]
+    pub mc: u64,
+    /// Model file to time compiled against the Rust-built truck (default: the embedded truck file).
+    #[arg(long)]
+    pub skip_model: bool,
+}
+
+fn best<T>(repeat: usize, mut f: impl FnMut() -> T) -> (f64, T) {
+    let mut best = f64::INFINITY;
+    let mut last = None;
+    for _ in 0..repeat.max(1) {
+        let t = Instant::now();
+        let r = f();
+        best = best.min(t.elapsed().as_secs_f64());
+        last = Some(r);
+    }
+    (best, last.expect("at least one repetition"))
+}
+
+pub fn run(args: BenchArgs) -> anyhow::Result<()> {
+    let mut rows: Vec<Vec<String>> = Vec::new();
+    let mut push = |what: String, seconds: f64, target: &str, note: String| {
+        rows.push(vec![
+            what,
+            format!("{:.3} ms", seconds * 1e3),
+            target.to_string(),
+            note,
+        ]);
+    };
+    for (dims, degree, order, target) in [
+        (4, 5, 3, "< 100 ms"),
+        (4, 5, 4, "< 100 ms"),
+        (10, 4, 3, "< 2 s"),
+    ] {
+        let basis = Basis::total_degree(dims, degree)?;
+        let families = vec![Family::Hermite; dims];
+        let slots: Vec<&Basis> = (0..order).map(|_| &basis).collect();
+        let (s, nnz) = best(args.repeat.min(5), || {
+            TensorBuilder::new(&families, &slots).map(|b| b.build().nnz())
+        });
+        push(
+            format!(
+                "tensor order {order}, n = {dims}, p = {degree} (M = {})",
+                basis.len()
+            ),
+            s,
+            target,
+            format!("{} nonzeros", nnz?),
+        );
+    }
+
+    let params = TruckParams::default();
+    let system = params.system(Integrator::Euler)?;
+    let (s, g) = best(args.repeat, || Galerkin::new(&system, 4));
+    let g = g?;
+    push(
+        "launch gPC p = 4: offline phase".into(),
+        s,
+        "< 50 ms",
+        format!("M = {}", g.terms()),
+    );
+    let one_core = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    let steps = system.grid.steps();
+    let mut ws = g.workspace();
+    let (s, _) = one_core.install(|| {
+        best(args.repeat, || {
+            let mut x = g.initial().to_vec();
+            g.predict(0, steps, &mut x, &mut ws, None)
+        })
+    });
+    push(
+        format!("launch gPC p = 4: online, {steps} Euler steps, 1 core"),
+        s,
+        "< 20 ms",
+        format!("{} FLOPs/step", g.flops_per_step()),
+    );
+    let compiled = s;
+    let mut hand = HandGalerkin::new(&params, 4)?;
+    let (s, _) = best(args.repeat, || {
+        let mut x = g.initial().to_vec();
+        let mut dx = vec![0.0; x.len()];
+        for k in 0..steps {
+            hand.rhs(system.grid.time(k), k, &x, &mut dx);
+            for (xi, d) in x.iter_mut().zip(&dx) {
+                *xi += system.grid.dt() * d;
+            }
+        }
+        x
+    });
+    push(
+        "launch gPC p = 4: hand-written right-hand side, same steps".into(),
+        s,
+        "compiled within 20 %",
+        format!("compiled / hand-written = {:.2}", compiled / s),
+    );
+    if !args.skip_model {
+        let text = gpcsim_model::embedded("truck-launch")
+            .ok_or_else(|| anyhow::anyhow!("embedded truck model missing"))?;
+        let model = gpcsim_model::parse(text, "truck-launch.toml")?;
+        let gm = Galerkin::new(&model.system, 4)?;
+        let mut ws = gm.workspace();
+        let (s, _) = best(args.repeat, || {
+            let mut x = gm.initial().to_vec();
+            gm.predict(0, steps, &mut x, &mut ws, None)
+        });
+        push(
+            "launch gPC p = 4: online from models/truck-launch.toml".into(),
+            s,
+            "same as compiled",
+            format!("{} FLOPs/step", gm.flops_per_step()),
+        );
+    }
+    if args.mc > 0 {
+        let t = Instant::now();
+        let mc = MonteCarlo::new(args.mc, 1)?.run(&system, None)?;
+        push(
+            format!(
+                "launch Monte Carlo, N = {}, {} threads",
+                args.mc,
+                rayon::current_num_threads()
+            ),
+            t.elapsed().as_secs_f64(),
+            "< 10 s (N = 10^6)",
+            format!("{} FLOPs/step/sample", mc.flops_per_step),
+        );
+    }
+    print!(
+        "{}",
+        gpcsim_report::table::format_table(&["benchmark", "best time", "target", "note"], &rows)
+    );
+    Ok(())
+}

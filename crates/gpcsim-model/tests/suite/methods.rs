@@ -1,0 +1,140 @@
+//! The example models through every method, against closed forms and against each other:
+//! Galerkin, collocation and Monte Carlo on the same file.
+
+use gpcsim::collocation::Collocation;
+use gpcsim::family::Family;
+use gpcsim::galerkin::Galerkin;
+use gpcsim::montecarlo::{MonteCarlo, Sampling};
+use gpcsim::quadrature::GaussRule;
+use gpcsim::tolerance::MC_STANDARD_ERRORS;
+
+fn model(name: &str) -> gpcsim_model::Model {
+    gpcsim_model::parse(gpcsim_model::embedded(name).unwrap(), name).unwrap()
+}
+
+/// $E[(1 - k\,dt)^n]$ and its variance by Gauss quadrature of the input's own family: the exact
+/// moments of the Euler solution of $\dot y = -k y$, $y_0 = 1$ (a polynomial of degree n in k).
+fn euler_decay_moments(family: Family, map: impl Fn(f64) -> f64, dt: f64, n: usize) -> (f64, f64) {
+    let rule = GaussRule::new(family, n + 2).unwrap();
+    let m1 = rule.integrate(|xi| (1.0 - map(xi) * dt).powi(n as i32));
+    let m2 = rule.integrate(|xi| (1.0 - map(xi) * dt).powi(2 * n as i32));
+    (m1, m2 - m1 * m1)
+}
+
+#[test]
+fn decay_uniform_by_all_methods_matches_closed_form() {
+    let m = model("decay-uniform");
+    let sys = &m.system;
+    let n = sys.grid.steps();
+    let last = n;
+    // k ~ U(0.5, 1.5) = 1 + 0.5 xi.
+    let (mean, var) = euler_decay_moments(Family::Legendre, |xi| 1.0 + 0.5 * xi, sys.grid.dt(), n);
+    // Continuous closed form E[e^{-k}] = (e^{-0.5} - e^{-1.5}) / 1, within the Euler error O(dt).
+    let continuous = (-0.5f64).exp() - (-1.5f64).exp();
+    assert!((mean - continuous).abs() < 1e-3 * continuous);
+
+    let g = Galerkin::new(sys, 6)
+        .unwrap()
+        .run()
+        .unwrap()
+        .trajectory
+        .statistics();
+    assert!(
+        (g.mean(last, 0) - mean).abs() < 1e-9 * mean,
+        "galerkin mean {} vs {mean}",
+        g.mean(last, 0)
+    );
+    assert!((g.std(last, 0) - var.sqrt()).abs() < 1e-6 * var.sqrt());
+
+    let c = Collocation::tensor(6, 12).run(sys).unwrap();
+    let cs = c.pce.statistics();
+    assert!((cs.mean(last, 0) - mean).abs() < 1e-9 * mean);
+    assert!((cs.mean(last, 0) - g.mean(last, 0)).abs() < 1e-9 * mean);
+
+    let mc = MonteCarlo::new(20_000, 7).unwrap().run(sys, None).unwrap();
+    let se = mc.stats.std(last, 0) / (mc.samples as f64).sqrt();
+    assert!((mc.stats.mean(last, 0) - mean).abs() < MC_STANDARD_ERRORS * se);
+}
+
+#[test]
+fn decay_gamma_by_all_methods_matches_closed_form() {
+    let m = model("decay-gamma");
+    let sys = &m.system;
+    let n = sys.grid.steps();
+    let last = n;
+    // k ~ Gamma(2, 0.25) = 0.25 xi with xi ~ Gamma(2, 1) (Laguerre alpha = 1).
+    let fam = Family::laguerre(1.0).unwrap();
+    let (mean, var) = euler_decay_moments(fam, |xi| 0.25 * xi, sys.grid.dt(), n);
+    // E[e^{-k t}] = (1 + scale t)^{-shape} = 1.25^-2.
+    assert!((mean - 1.25f64.powi(-2)).abs() < 1e-3);
+
+    let g = Galerkin::new(sys, 6)
+        .unwrap()
+        .run()
+        .unwrap()
+        .trajectory
+        .statistics();
+    assert!(
+        (g.mean(last, 0) - mean).abs() < 1e-6 * mean,
+        "galerkin {} vs {mean}",
+        g.mean(last, 0)
+    );
+    assert!((g.std(last, 0) - var.sqrt()).abs() < 1e-3 * var.sqrt());
+
+    let c = Collocation::tensor(6, 14).run(sys).unwrap();
+    assert!((c.pce.statistics().mean(last, 0) - mean).abs() < 1e-6 * mean);
+
+    let mc = MonteCarlo::new(20_000, 3)
+        .unwrap()
+        .with_sampling(Sampling::Qmc)
+        .run(sys, None)
+        .unwrap();
+    let se = mc.stats.std(last, 0) / (mc.samples as f64).sqrt();
+    assert!((mc.stats.mean(last, 0) - mean).abs() < MC_STANDARD_ERRORS * se);
+}
+
+#[test]
+fn ishigami_sobol_indices_by_collocation_through_the_model_path() {
+    let m = model("ishigami");
+    let c = Collocation::tensor(12, 20).run(&m.system).unwrap();
+    let last = c.pce.len() - 1;
+    let s = c.pce.sobol(last, 0);
+    // Closed forms for a = 7, b = 0.1 (Sudret 2008).
+    let expected_first = [0.3139, 0.4424, 0.0];
+    let expected_total = [0.5576, 0.4424, 0.2437];
+    for j in 0..3 {
+        assert!(
+            (s.first(j) - expected_first[j]).abs() < 1e-3,
+            "S{j} = {}",
+            s.first(j)
+        );
+        assert!(
+            (s.total(j) - expected_total[j]).abs() < 1e-3,
+            "ST{j} = {}",
+            s.total(j)
+        );
+    }
+}
+
+#[test]
+fn oscillator_galerkin_agrees_with_collocation() {
+    let m = model("oscillator-beta");
+    let sys = &m.system;
+    let g = Galerkin::new(sys, 4)
+        .unwrap()
+        .run()
+        .unwrap()
+        .trajectory
+        .statistics();
+    let c = Collocation::tensor(4, 8).run(sys).unwrap().pce.statistics();
+    assert_eq!(g.len(), c.len());
+    for r in 0..g.len() {
+        for s in 0..2 {
+            let scale = c.std(r, s).max(1e-3);
+            assert!(
+                (g.mean(r, s) - c.mean(r, s)).abs() < 2e-3 * scale.max(c.mean(r, s).abs()),
+                "r={r} s={s}"
+            );
+        }
+    }
+}

@@ -1,0 +1,360 @@
+//! Convergence and cost: gPC of increasing degree and Monte Carlo of increasing size against a
+//! high-degree gPC reference, with FLOPs per time step counted from the kernels.
+//!
+//! For each method and size, and each state, the root-mean-square error over all recorded
+//! times of the mean and of the standard deviation against the reference,
+//! $$ \mathrm{RMSE}_\mu = \Big(\tfrac{1}{K}\sum_k (\mu(t_k) - \mu_\text{ref}(t_k))^2\Big)^{1/2}. $$
+//! Monte Carlo's error of the mean is $\sigma/\sqrt N$, so the sample size that matches a gPC
+//! error is, from the standard error,
+//! $$ N_\text{eq} = \overline{\sigma^2_\text{ref}} / \mathrm{RMSE}_\mu^2 ,$$
+//! with $\overline{\sigma^2_\text{ref}}$ the reference variance averaged over time; and, per time
+//! step as the paper writes it, $N(t_k) = \sigma^2(t_k)/(\mu(t_k) - \mu_\text{ref}(t_k))^2$,
+//! summarised by its median over time. Monte Carlo's cost grows linearly in $N$: beyond the
+//! largest measured size its FLOPs and wall time are extrapolated linearly from the measured
+//! per-sample figures, and marked as such.
+
+use crate::galerkin::{Galerkin, GalerkinError};
+use crate::montecarlo::{MonteCarlo, MonteCarloError};
+use crate::stats::Statistics;
+use crate::system::System;
+
+/// Why a convergence study was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConvergenceError {
+    #[error("reference degree {reference} must be above the largest studied degree {max}")]
+    ReferenceNotAbove { reference: usize, max: usize },
+    #[error("the largest studied degree must be at least 1")]
+    NoDegrees,
+    #[error("the Monte Carlo sample list is empty")]
+    EmptySamples,
+    #[error("Monte Carlo sample sizes must be increasing and >= 2: {previous} then {next}")]
+    SamplesNotIncreasing { previous: u64, next: u64 },
+    #[error(
+        "the study would take about {estimated_seconds:.0} s of Monte Carlo (limit {limit_seconds:.0} s); reduce --mc-samples"
+    )]
+    TooSlow {
+        estimated_seconds: f64,
+        limit_seconds: f64,
+    },
+    #[error(transparent)]
+    Galerkin(#[from] GalerkinError),
+    #[error(transparent)]
+    MonteCarlo(#[from] MonteCarloError),
+}
+
+/// What to study.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConvergenceConfig {
+    pub max_degree: usize,
+    pub reference_degree: usize,
+    pub mc_samples: Vec<u64>,
+    pub seed: u64,
+    /// Refuse studies whose Monte Carlo part is estimated above this (at 1 GFLOP/s per core).
+    pub limit_seconds: f64,
+}
+
+impl Default for ConvergenceConfig {
+    fn default() -> Self {
+        Self {
+            max_degree: 4,
+            reference_degree: 5,
+            mc_samples: vec![100, 1_000, 10_000, 100_000, 1_000_000],
+            seed: 1,
+            limit_seconds: 3600.0,
+        }
+    }
+}
+
+impl ConvergenceConfig {
+    pub fn validate(&self) -> Result<(), ConvergenceError> {
+        if self.max_degree == 0 {
+            return Err(ConvergenceError::NoDegrees);
+        }
+        if self.reference_degree <= self.max_degree {
+            return Err(ConvergenceError::ReferenceNotAbove {
+                reference: self.reference_degree,
+                max: self.max_degree,
+            });
+        }
+        let Some(&first) = self.mc_samples.first() else {
+            return Err(ConvergenceError::EmptySamples);
+        };
+        if first < 2 {
+            return Err(ConvergenceError::SamplesNotIncreasing {
+                previous: first,
+                next: first,
+            });
+        }
+        for w in self.mc_samples.windows(2) {
+            if w[1] <= w[0] {
+                return Err(ConvergenceError::SamplesNotIncreasing {
+                    previous: w[0],
+                    next: w[1],
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Which method a row measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    Gpc,
+    Mc,
+}
+
+impl Method {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Method::Gpc => "gpc",
+            Method::Mc => "mc",
+        }
+    }
+}
+
+/// One method, size and state.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ConvergenceRow {
+    pub method: Method,
+    /// Degree (gPC) or number of samples (MC).
+    pub size: u64,
+    pub state: String,
+    pub rmse_mean: f64,
+    pub rmse_std: f64,
+    pub flops_per_step: u64,
+    pub wall_s_per_step: f64,
+    /// gPC: the Monte Carlo size of equal accuracy of the mean (standard error form);
+    /// MC: its own size.
+    pub equivalent_mc_samples: f64,
+}
+
+/// Headline figures for one gPC degree and one state.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Equivalence {
+    pub degree: usize,
+    pub terms: usize,
+    pub state: String,
+    pub gpc_flops_per_step: u64,
+    pub gpc_wall_s_per_step: f64,
+    /// $N_\text{eq} = \overline{\sigma^2}/\mathrm{RMSE}^2$.
+    pub equivalent_samples: f64,
+    /// Median over time of $\sigma^2/(\mu - \mu_\text{ref})^2$ (the paper's form).
+    pub equivalent_samples_paper: f64,
+    pub mc_flops_per_step: f64,
+    pub mc_wall_s_per_step: f64,
+    pub flops_ratio: f64,
+    pub wall_ratio: f64,
+    /// True when the equivalent size is beyond the largest measured Monte Carlo run.
+    pub extrapolated: bool,
+}
+
+/// Everything the study measured.
+#[derive(Debug, Clone)]
+pub struct ConvergenceResult {
+    pub rows: Vec<ConvergenceRow>,
+    pub equivalences: Vec<Equivalence>,
+    pub reference: Statistics,
+    pub reference_degree: usize,
+    pub steps: usize,
+    /// Monte Carlo cost per sample and time step, measured on the largest run.
+    pub mc_flops_per_sample_step: u64,
+    pub mc_wall_s_per_sample_step: f64,
+}
+
+/// The Monte Carlo FLOPs and seconds the study would spend, estimated before running.
+pub fn estimate_mc_seconds(
+    system: &System,
+    config: &ConvergenceConfig,
+) -> Result<f64, ConvergenceError> {
+    let plan = crate::simulate::BatchPlan::new(system).map_err(MonteCarloError::from)?;
+    let per_sample = plan.flops_per_sample_step() as f64 * system.grid.steps() as f64;
+    let samples: f64 = config.mc_samples.iter().map(|&n| n as f64).sum();
+    let cores = rayon::current_num_threads().max(1) as f64;
+    Ok(per_sample * samples / (1e9 * cores))
+}
+
+/// Runs the study: reference, gPC degrees 1..=max, Monte Carlo at every size.
+pub fn run(
+    system: &System,
+    config: &ConvergenceConfig,
+    progress: Option<&(dyn Fn(&str) + Sync)>,
+) -> Result<ConvergenceResult, ConvergenceError> {
+    config.validate()?;
+    let estimated_seconds = estimate_mc_seconds(system, config)?;
+    if estimated_seconds > config.limit_seconds {
+        return Err(ConvergenceError::TooSlow {
+            estimated_seconds,
+            limit_seconds: config.limit_seconds,
+        });
+    }
+    let say = |s: &str| {
+        if let Some(p) = progress {
+            p(s)
+        }
+    };
+    let steps = system.grid.steps();
+    say(&format!(
+        "reference: gPC degree {}",
+        config.reference_degree
+    ));
+    let reference = Galerkin::new(system, config.reference_degree)?
+        .run()?
+        .trajectory
+        .statistics();
+    let names: Vec<String> = system.states.iter().map(|s| s.name.clone()).collect();
+    let mut rows = Vec::new();
+    let mut gpc = Vec::new();
+    for degree in 1..=config.max_degree {
+        say(&format!("gPC degree {degree}"));
+        let g = Galerkin::new(system, degree)?;
+        let run = g.run()?;
+        let stats = run.trajectory.statistics();
+        let flops = g.flops_per_step();
+        let wall = run.online_seconds / steps as f64;
+        for (s, name) in names.iter().enumerate() {
+            let (rmse_mean, rmse_std) = stats.rmse_against(&reference, s);
+            rows.push(ConvergenceRow {
+                method: Method::Gpc,
+                size: degree as u64,
+                state: name.clone(),
+                rmse_mean,
+                rmse_std,
+                flops_per_step: flops,
+                wall_s_per_step: wall,
+                equivalent_mc_samples: equivalent_samples(&reference, s, rmse_mean),
+            });
+        }
+        gpc.push((degree, g.terms(), flops, wall, stats));
+    }
+    let mut mc_flops_per_sample_step = 0;
+    let mut mc_wall_s_per_sample_step = 0.0;
+    for &n in &config.mc_samples {
+        say(&format!("Monte Carlo, {n} samples"));
+        let mc = MonteCarlo::new(n, config.seed)?.run(system, None)?;
+        let wall = mc.wall_seconds / steps as f64;
+        mc_flops_per_sample_step = mc.flops_per_step;
+        mc_wall_s_per_sample_step = wall / n as f64;
+        for (s, name) in names.iter().enumerate() {
+            let (rmse_mean, rmse_std) = mc.stats.rmse_against(&reference, s);
+            rows.push(ConvergenceRow {
+                method: Method::Mc,
+                size: n,
+                state: name.clone(),
+                rmse_mean,
+                rmse_std,
+                flops_per_step: mc.flops_total_per_step,
+                wall_s_per_step: wall,
+                equivalent_mc_samples: n as f64,
+            });
+        }
+    }
+    let largest = *config.mc_samples.last().expect("validated non-empty") as f64;
+    let mut equivalences = Vec::new();
+    for (degree, terms, flops, wall, stats) in &gpc {
+        for (s, name) in names.iter().enumerate() {
+            let (rmse_mean, _) = stats.rmse_against(&reference, s);
+            let n_eq = equivalent_samples(&reference, s, rmse_mean);
+            let mc_flops = n_eq * mc_flops_per_sample_step as f64;
+            let mc_wall = n_eq * mc_wall_s_per_sample_step;
+            equivalences.push(Equivalence {
+                degree: *degree,
+                terms: *terms,
+                state: name.clone(),
+                gpc_flops_per_step: *flops,
+                gpc_wall_s_per_step: *wall,
+                equivalent_samples: n_eq,
+                equivalent_samples_paper: equivalent_samples_paper(stats, &reference, s),
+                mc_flops_per_step: mc_flops,
+                mc_wall_s_per_step: mc_wall,
+                flops_ratio: mc_flops / *flops as f64,
+                wall_ratio: mc_wall / wall,
+                extrapolated: n_eq > largest,
+            });
+        }
+    }
+    Ok(ConvergenceResult {
+        rows,
+        equivalences,
+        reference,
+        reference_degree: config.reference_degree,
+        steps,
+        mc_flops_per_sample_step,
+        mc_wall_s_per_sample_step,
+    })
+}
+
+/// $\overline{\sigma^2_\text{ref}}/\mathrm{RMSE}^2$; infinite when the error is exactly zero.
+pub fn equivalent_samples(reference: &Statistics, s: usize, rmse_mean: f64) -> f64 {
+    let n = reference.len().max(1) as f64;
+    let var: f64 = (0..reference.len())
+        .map(|r| reference.std(r, s).powi(2))
+        .sum::<f64>()
+        / n;
+    if rmse_mean == 0.0 {
+        f64::INFINITY
+    } else {
+        var / (rmse_mean * rmse_mean)
+    }
+}
+
+/// Median over recorded times of $\sigma^2_\text{ref}/(\mu - \mu_\text{ref})^2$, skipping times
+/// where both are zero (e.g. $t = 0$).
+pub fn equivalent_samples_paper(stats: &Statistics, reference: &Statistics, s: usize) -> f64 {
+    let mut values: Vec<f64> = (0..stats.len().min(reference.len()))
+        .filter_map(|r| {
+            let var = reference.std(r, s).powi(2);
+            let err = (stats.mean(r, s) - reference.mean(r, s)).powi(2);
+            if var == 0.0 {
+                None
+            } else if err == 0.0 {
+                Some(f64::INFINITY)
+            } else {
+                Some(var / err)
+            }
+        })
+        .collect();
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn invalid_configurations_are_refused() {
+        let base = ConvergenceConfig::default();
+        assert!(base.validate().is_ok());
+        let c = ConvergenceConfig {
+            reference_degree: 4,
+            ..base.clone()
+        };
+        assert!(matches!(
+            c.validate(),
+            Err(ConvergenceError::ReferenceNotAbove { .. })
+        ));
+        let c = ConvergenceConfig {
+            mc_samples: vec![],
+            ..base.clone()
+        };
+        assert_eq!(c.validate(), Err(ConvergenceError::EmptySamples));
+        let c = ConvergenceConfig {
+            mc_samples: vec![100, 100],
+            ..base.clone()
+        };
+        assert!(matches!(
+            c.validate(),
+            Err(ConvergenceError::SamplesNotIncreasing { .. })
+        ));
+        let c = ConvergenceConfig {
+            max_degree: 0,
+            ..base
+        };
+        assert_eq!(c.validate(), Err(ConvergenceError::NoDegrees));
+    }
+}
