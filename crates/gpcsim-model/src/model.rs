@@ -605,7 +605,9 @@ pub(crate) fn compile(text: &str, file: &str) -> Result<Model, ModelError> {
         };
         let t_end = number("t_end")?;
         let dt = number("dt")?;
-        let method = match c.report.required(time, "method", &Table::Time)? {
+        // Forward Euler when `method` is left out, as in the paper.
+        let euler = Value::String("euler".to_string());
+        let method = match time.get("method").unwrap_or(&euler) {
             Value::String(s) if s == "euler" => Integrator::Euler,
             Value::String(s) if s == "rk4" => Integrator::Rk4,
             Value::String(s) => {

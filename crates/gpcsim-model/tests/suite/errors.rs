@@ -301,6 +301,12 @@ fn unknown_distribution() {
 }
 
 #[test]
+fn method_defaults_to_euler() {
+    let m = gpcsim_model::parse(&with("method = \"euler\"\n", ""), "m.toml").unwrap();
+    assert_eq!(m.system.grid.integrator, gpcsim::system::Integrator::Euler);
+}
+
+#[test]
 fn missing_keys() {
     let cases = [
         ("high = 1.0\n", "", "[[input]] \"k\": missing key high"),
@@ -310,7 +316,6 @@ fn missing_keys() {
             "",
             "[[state]] \"y\": missing key initial",
         ),
-        ("method = \"euler\"\n", "", "[time]: missing key method"),
         ("dt = 0.1\n", "", "[time]: missing key dt"),
         ("name = \"decay\"\n", "", "top level: missing key name"),
         (
