@@ -18,8 +18,17 @@ fn rel(a: f64, b: f64, floor: f64) -> f64 {
 #[test]
 fn galerkin_degree_4_matches_gauss_hermite_quadrature_at_every_step() {
     let system = TruckParams::default().system(Integrator::Euler).unwrap();
-    let g = Galerkin::new(&system, 4).unwrap().run().unwrap().trajectory.statistics();
-    let q = Collocation::tensor(4, 6).run(&system).unwrap().pce.statistics();
+    let g = Galerkin::new(&system, 4)
+        .unwrap()
+        .run()
+        .unwrap()
+        .trajectory
+        .statistics();
+    let q = Collocation::tensor(4, 6)
+        .run(&system)
+        .unwrap()
+        .pce
+        .statistics();
     assert_eq!(g.len(), q.len());
     assert_eq!(g.len(), 2401);
     let mut worst = [(0.0f64, 0.0f64); 4];
@@ -35,22 +44,39 @@ fn galerkin_degree_4_matches_gauss_hermite_quadrature_at_every_step() {
     }
     eprintln!("worst relative errors (mean, std) per state: {worst:?}");
     for (s, (em, es)) in worst.iter().enumerate() {
-        assert!(*em < 1e-6, "state {s}: worst relative error of the mean {em:e}");
-        assert!(*es < 1e-4, "state {s}: worst relative error of the std {es:e}");
+        assert!(
+            *em < 1e-6,
+            "state {s}: worst relative error of the mean {em:e}"
+        );
+        assert!(
+            *es < 1e-4,
+            "state {s}: worst relative error of the std {es:e}"
+        );
     }
 }
 
 #[test]
 fn monte_carlo_agrees_within_four_standard_errors() {
     let system = TruckParams::default().system(Integrator::Euler).unwrap();
-    let g = Galerkin::new(&system, 4).unwrap().run().unwrap().trajectory.statistics();
-    let mc = MonteCarlo::new(100_000, 11).unwrap().run(&system, None).unwrap();
+    let g = Galerkin::new(&system, 4)
+        .unwrap()
+        .run()
+        .unwrap()
+        .trajectory
+        .statistics();
+    let mc = MonteCarlo::new(100_000, 11)
+        .unwrap()
+        .run(&system, None)
+        .unwrap();
     let last = g.len() - 1;
     for r in [600, 1200, 2000, last] {
         for s in 0..4 {
             let se = mc.stats.std(r, s) / (mc.samples as f64).sqrt();
             let d = (mc.stats.mean(r, s) - g.mean(r, s)).abs();
-            assert!(d < MC_STANDARD_ERRORS * se, "r={r} s={s}: |mc - gpc| = {d}, se = {se}");
+            assert!(
+                d < MC_STANDARD_ERRORS * se,
+                "r={r} s={s}: |mc - gpc| = {d}, se = {se}"
+            );
         }
     }
 }

@@ -1,0 +1,851 @@
+//! Reproducible parallel Monte Carlo (and randomised quasi-Monte Carlo) with streaming moments.
+//!
+//! $N$ input vectors $u^{(i)}$ are drawn from the inputs' distributions, each is integrated with
+//! the [batch simulator](crate::simulate), and the sample mean and the sample standard deviation
+//! (with $N-1$) of every state at every recorded time are returned, with the standard error of
+//! the mean $\hat\sigma/\sqrt N$.
+//!
+//! ## Reproducibility
+//! Samples are split by index into fixed chunks of `chunk` samples; chunk $c$ holds samples
+//! $c\cdot\text{chunk} \ldots$ and draws its inputs from its own stream: a
+//! `Xoshiro256PlusPlus` seeded with `seed`, then jumped $c$ times by $2^{128}$ (`jump_ce(c, 128)`,
+//! i.e. `jump()` $c$ times), so streams never overlap. A chunk's samples run as one batch, and the
+//! chunk reduces its trajectories to per-(time, state) count, mean and centred sum of squares
+//! $M_2$ (two passes over the chunk's lanes). Chunks are processed in waves of [`WAVE`] chunks in
+//! parallel with rayon, and merged *in chunk order* with Chan's formula
+//! $$ n = n_a + n_b,\quad \delta = \bar x_b - \bar x_a,\quad
+//!    \bar x = \bar x_a + \delta\,\frac{n_b}{n},\quad
+//!    M_2 = M_{2,a} + M_{2,b} + \delta^2\,\frac{n_a n_b}{n}, $$
+//! so the result is bit-identical for any number of threads, and memory is
+//! $O(\text{WAVE}\times\text{recorded steps}\times\text{states})$ whatever $N$. The result does
+//! depend on `chunk` (it defines the streams).
+//!
+//! ## Quasi-Monte Carlo
+//! [`Sampling::Qmc`] uses Owen-scrambled Sobol' points (Burley 2020, `sobol_burley`), one
+//! dimension per input (at most [`QMC_MAX_DIMENSIONS`]), mapped through each input's inverse CDF.
+//! `sobol_burley` returns `f32` multiples of $2^{-23}$ in $[0, 1)$; each is moved to the middle of
+//! its cell, $p = v + 2^{-24} \in [2^{-24}, 1 - 2^{-24}]$, which keeps $p$ inside the open
+//! interval (finite quantiles); the quantisation is far below Monte Carlo resolution. The sequence has at most
+//! $2^{16}$ points per seed, so sample $i$ uses point $i \bmod 2^{16}$ of the sequence scrambled
+//! with a seed derived from `seed` and $\lfloor i / 2^{16}\rfloor$: independent randomised
+//! replicates of $2^{16}$ points each. Use $N$ a power of two (or a multiple of $2^{16}$) for
+//! the best balance.
+//!
+//! ## References
+//! T. F. Chan, G. H. Golub, R. J. LeVeque, *Updating formulae and a pairwise algorithm for
+//! computing sample variances*, COMPSTAT 1982; D. Blackman, S. Vigna, *Scrambled linear
+//! pseudorandom number generators*, ACM TOMS 47 (2021); B. Burley, *Practical hash-based Owen
+//! scrambling*, JCGT 9(4) (2020); A. B. Owen, *Monte Carlo theory, methods and examples*, ch. 17.
+
+use crate::distribution::DistributionError;
+use crate::simulate::{BatchPlan, BatchSimulator, SimulateError};
+use crate::stats::Statistics;
+use crate::system::System;
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Chunks processed (in parallel) per wave; fixed so that results do not depend on threads.
+pub const WAVE: usize = 64;
+
+/// Sobol' dimensions available: one per input.
+pub const QMC_MAX_DIMENSIONS: usize = sobol_burley::NUM_DIMENSIONS as usize;
+
+/// Points per scrambled Sobol' sequence.
+const QMC_BLOCK_BITS: u32 = 16;
+
+/// How input vectors are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Sampling {
+    /// Pseudo-random draws (Xoshiro256++ streams).
+    #[default]
+    Random,
+    /// Owen-scrambled Sobol' points through the inverse CDFs.
+    Qmc,
+}
+
+impl Sampling {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Sampling::Random => "random",
+            Sampling::Qmc => "qmc",
+        }
+    }
+}
+
+/// Why a Monte Carlo run was refused or stopped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MonteCarloError {
+    #[error("Monte Carlo needs at least 2 samples, got {samples}")]
+    TooFewSamples { samples: u64 },
+    #[error("chunk size must be at least 1 sample, got {chunk}")]
+    ZeroChunk { chunk: usize },
+    #[error(transparent)]
+    Simulate(#[from] SimulateError),
+    #[error(
+        "sample {sample} (inputs {inputs:?}) diverged: state {state} became non-finite at step {step} (t = {time})"
+    )]
+    SampleDiverged {
+        sample: u64,
+        inputs: Vec<f64>,
+        step: usize,
+        time: f64,
+        state: String,
+    },
+    #[error(
+        "quasi-Monte Carlo supports at most {max} inputs (one Sobol' dimension each), the system has {inputs}"
+    )]
+    TooManyQmcDimensions { inputs: usize, max: usize },
+    #[error("inverse CDF of input {input} failed: {source}")]
+    InverseCdf {
+        input: String,
+        source: DistributionError,
+    },
+}
+
+/// A Monte Carlo configuration; build with [`MonteCarlo::new`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MonteCarlo {
+    samples: u64,
+    seed: u64,
+    sampling: Sampling,
+    chunk: usize,
+}
+
+/// What a run returns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MonteCarloResult {
+    /// Sample mean and sample standard deviation ($N-1$) of every state at every recorded time.
+    pub stats: Statistics,
+    pub samples: u64,
+    pub seed: u64,
+    pub sampling: Sampling,
+    pub chunk: usize,
+    pub wall_seconds: f64,
+    /// Adds and multiplies per sample per time step ([`BatchPlan::flops_per_sample_step`]).
+    pub flops_per_step: u64,
+    /// `flops_per_step * samples`.
+    pub flops_total_per_step: u64,
+}
+
+impl MonteCarloResult {
+    /// Standard error of the mean of state `s` at recorded time `r`: $\hat\sigma/\sqrt N$.
+    pub fn standard_error(&self, r: usize, s: usize) -> f64 {
+        self.stats.std(r, s) / (self.samples as f64).sqrt()
+    }
+    /// Standard errors of every entry, laid out like [`Statistics::std`].
+    pub fn standard_errors(&self) -> Vec<f64> {
+        let root = (self.samples as f64).sqrt();
+        self.stats.std.iter().map(|s| s / root).collect()
+    }
+}
+
+/// Count, mean and centred sum of squares of each (recorded time, state).
+#[derive(Debug, Clone)]
+struct Moments {
+    count: u64,
+    mean: Vec<f64>,
+    m2: Vec<f64>,
+}
+
+impl Moments {
+    fn empty(entries: usize) -> Self {
+        Self {
+            count: 0,
+            mean: vec![0.0; entries],
+            m2: vec![0.0; entries],
+        }
+    }
+
+    /// Chan et al.'s pairwise update with `other` (samples after this one's).
+    fn merge(&mut self, other: &Moments) {
+        if other.count == 0 {
+            return;
+        }
+        if self.count == 0 {
+            self.count = other.count;
+            self.mean.copy_from_slice(&other.mean);
+            self.m2.copy_from_slice(&other.m2);
+            return;
+        }
+        let (na, nb) = (self.count as f64, other.count as f64);
+        let n = na + nb;
+        let fb = nb / n;
+        let cross = na * fb;
+        for ((ma, m2a), (&mb, &m2b)) in self
+            .mean
+            .iter_mut()
+            .zip(self.m2.iter_mut())
+            .zip(other.mean.iter().zip(&other.m2))
+        {
+            let delta = mb - *ma;
+            *ma += delta * fb;
+            *m2a += m2b + delta * delta * cross;
+        }
+        self.count += other.count;
+    }
+}
+
+/// The summation order shared by [`sums_scalar`] and its AVX2 twin: value $j$ of the first
+/// $16\lfloor n/16 \rfloor$ goes to accumulator $j \bmod 16$; the accumulators are combined as
+/// $t_i = (a_i + a_{i+4}) + (a_{i+8} + a_{i+12})$, then $(t_0 + t_2) + (t_1 + t_3)$; the last
+/// $n \bmod 16$ values are added in order. Returns $\sum x$ and $\sum (x - c)^2$ (`c` given)
+/// or, with `c = None`, only $\sum x$ (second value 0).
+#[inline(always)]
+fn sums_scalar(xs: &[f64], c: Option<f64>) -> f64 {
+    let mut a = [0.0f64; 16];
+    let chunks = xs.chunks_exact(16);
+    let rest = chunks.remainder();
+    let term = |v: f64| match c {
+        None => v,
+        Some(c) => (v - c) * (v - c),
+    };
+    for ch in chunks {
+        for i in 0..16 {
+            a[i] += term(ch[i]);
+        }
+    }
+    let t: [f64; 4] = std::array::from_fn(|i| (a[i] + a[i + 4]) + (a[i + 8] + a[i + 12]));
+    let mut s = (t[0] + t[2]) + (t[1] + t[3]);
+    for &v in rest {
+        s += term(v);
+    }
+    s
+}
+
+/// [`sums_scalar`] with four AVX2 accumulators of four lanes: the same operations in the same
+/// order, hence bit-identical results.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn sums_avx2(xs: &[f64], c: Option<f64>) -> f64 {
+    use std::arch::x86_64::*;
+    let load = |v: &[f64]| _mm256_setr_pd(v[0], v[1], v[2], v[3]);
+    let mut acc = [_mm256_setzero_pd(); 4];
+    let chunks = xs.chunks_exact(16);
+    let rest = chunks.remainder();
+    match c {
+        None => {
+            for ch in chunks {
+                for (k, a) in acc.iter_mut().enumerate() {
+                    *a = _mm256_add_pd(*a, load(&ch[4 * k..4 * k + 4]));
+                }
+            }
+        }
+        Some(c) => {
+            let cv = _mm256_set1_pd(c);
+            for ch in chunks {
+                for (k, a) in acc.iter_mut().enumerate() {
+                    let d = _mm256_sub_pd(load(&ch[4 * k..4 * k + 4]), cv);
+                    *a = _mm256_add_pd(*a, _mm256_mul_pd(d, d));
+                }
+            }
+        }
+    }
+    let t = _mm256_add_pd(_mm256_add_pd(acc[0], acc[1]), _mm256_add_pd(acc[2], acc[3]));
+    // (t0 + t2, t1 + t3), then their sum.
+    let pair = _mm_add_pd(_mm256_castpd256_pd128(t), _mm256_extractf128_pd::<1>(t));
+    let mut s = _mm_cvtsd_f64(pair) + _mm_cvtsd_f64(_mm_unpackhi_pd(pair, pair));
+    for &v in rest {
+        s += match c {
+            None => v,
+            Some(c) => (v - c) * (v - c),
+        };
+    }
+    s
+}
+
+/// Mean and centred sum of squares $M_2 = \sum (x - \bar x)^2$ of each row of `lanes` values
+/// of `x` (two passes), with `sums` one of the two summation kernels.
+#[inline(always)]
+fn record_rows(
+    x: &[f64],
+    lanes: usize,
+    mean: &mut [f64],
+    m2: &mut [f64],
+    sums: impl Fn(&[f64], Option<f64>) -> f64,
+) {
+    for ((row, m), q) in x.chunks_exact(lanes).zip(mean).zip(m2) {
+        let mu = sums(row, None) / lanes as f64;
+        *m = mu;
+        *q = sums(row, Some(mu));
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn record_rows_avx2(x: &[f64], lanes: usize, mean: &mut [f64], m2: &mut [f64]) {
+    record_rows(x, lanes, mean, m2, |v, c| sums_avx2(v, c))
+}
+
+/// [`record_rows`] with the AVX2 kernel where the CPU has it (bit-identical results).
+fn record(x: &[f64], lanes: usize, mean: &mut [f64], m2: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2, checked just above.
+        return unsafe { record_rows_avx2(x, lanes, mean, m2) };
+    }
+    record_rows(x, lanes, mean, m2, sums_scalar)
+}
+
+/// SplitMix64 finaliser, to derive seeds.
+fn mix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// The scrambling seed of Sobol' block `block` (samples `block * 2^16 ..`).
+fn qmc_seed(seed: u64, block: u64) -> u32 {
+    (mix64(mix64(seed) ^ block) >> 32) as u32
+}
+
+/// The random stream of chunk `c`: `seed`, then `c` jumps of $2^{128}$ (what a run hands chunk
+/// `c`; a run obtains them by successive [`Xoshiro256PlusPlus::jump`]s, which is cheaper).
+pub fn chunk_stream(seed: u64, c: u64) -> Xoshiro256PlusPlus {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    if c > 0 {
+        rng.jump_ce(c, 128);
+    }
+    rng
+}
+
+/// Per-thread state of a run.
+struct Worker {
+    sim: BatchSimulator,
+    inputs: Vec<f64>,
+}
+
+impl MonteCarlo {
+    /// Samples per chunk unless set: one batch of the simulator (fits in L1 for small systems).
+    pub const DEFAULT_CHUNK: usize = 128;
+
+    /// `samples` (at least 2) pseudo-random samples from `seed`, in chunks of
+    /// [`MonteCarlo::DEFAULT_CHUNK`].
+    pub fn new(samples: u64, seed: u64) -> Result<Self, MonteCarloError> {
+        if samples < 2 {
+            return Err(MonteCarloError::TooFewSamples { samples });
+        }
+        Ok(Self {
+            samples,
+            seed,
+            sampling: Sampling::Random,
+            chunk: Self::DEFAULT_CHUNK,
+        })
+    }
+    pub fn with_sampling(mut self, sampling: Sampling) -> Self {
+        self.sampling = sampling;
+        self
+    }
+    /// Samples per chunk (at least 1); it defines the random streams, hence the result.
+    pub fn with_chunk(mut self, chunk: usize) -> Result<Self, MonteCarloError> {
+        if chunk == 0 {
+            return Err(MonteCarloError::ZeroChunk { chunk });
+        }
+        self.chunk = chunk;
+        Ok(self)
+    }
+    pub fn samples(&self) -> u64 {
+        self.samples
+    }
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+    pub fn sampling(&self) -> Sampling {
+        self.sampling
+    }
+    pub fn chunk(&self) -> usize {
+        self.chunk
+    }
+
+    /// Runs all samples of `system`; `progress(done, total)` is called after every wave.
+    pub fn run(
+        &self,
+        system: &System,
+        progress: Option<&(dyn Fn(u64, u64) + Sync)>,
+    ) -> Result<MonteCarloResult, MonteCarloError> {
+        let start = Instant::now();
+        let plan = BatchPlan::new(system)?;
+        if self.sampling == Sampling::Qmc && plan.inputs() > QMC_MAX_DIMENSIONS {
+            return Err(MonteCarloError::TooManyQmcDimensions {
+                inputs: plan.inputs(),
+                max: QMC_MAX_DIMENSIONS,
+            });
+        }
+        let n = plan.states();
+        let recorded = plan.recorded_len();
+        let chunk = self.chunk as u64;
+        let chunks = self.samples.div_ceil(chunk);
+        let mut total = Moments::empty(recorded * n);
+        // The stream of chunk c is the seed's generator jumped c times: hand them out in order.
+        let mut cursor = Xoshiro256PlusPlus::seed_from_u64(self.seed);
+        let mut wave_start = 0u64;
+        while wave_start < chunks {
+            let wave_end = (wave_start + WAVE as u64).min(chunks);
+            let streams: Vec<(u64, Xoshiro256PlusPlus)> = (wave_start..wave_end)
+                .map(|c| {
+                    let stream = cursor.clone();
+                    cursor.jump();
+                    (c, stream)
+                })
+                .collect();
+            let results: Vec<Result<Moments, MonteCarloError>> = streams
+                .into_par_iter()
+                .map_init(
+                    || Worker {
+                        sim: BatchSimulator::new(&plan, self.chunk),
+                        inputs: vec![0.0; plan.inputs() * self.chunk],
+                    },
+                    |w, (c, stream)| self.run_chunk(system, &plan, c, stream, w),
+                )
+                .collect();
+            for r in results {
+                total.merge(&r?);
+            }
+            if let Some(p) = progress {
+                p((wave_end * chunk).min(self.samples), self.samples);
+            }
+            wave_start = wave_end;
+        }
+
+        let mut stats = Statistics::with_capacity(n, recorded);
+        let denom = (total.count - 1) as f64;
+        let mut std = vec![0.0; n];
+        let grid = plan.grid();
+        for (r, k) in (0..=grid.steps())
+            .filter(|&k| grid.is_recorded(k))
+            .enumerate()
+        {
+            for (s, v) in std.iter_mut().enumerate() {
+                *v = (total.m2[r * n + s] / denom).sqrt();
+            }
+            stats.push(grid.time(k), &total.mean[r * n..(r + 1) * n], &std);
+        }
+        let flops_per_step = plan.flops_per_sample_step();
+        Ok(MonteCarloResult {
+            stats,
+            samples: self.samples,
+            seed: self.seed,
+            sampling: self.sampling,
+            chunk: self.chunk,
+            wall_seconds: start.elapsed().as_secs_f64(),
+            flops_per_step,
+            flops_total_per_step: flops_per_step.saturating_mul(self.samples),
+        })
+    }
+
+    /// Draws chunk `c`'s inputs (`inputs[j*lanes + l]`).
+    fn draw(
+        &self,
+        system: &System,
+        c: u64,
+        mut rng: Xoshiro256PlusPlus,
+        lanes: usize,
+        inputs: &mut [f64],
+    ) -> Result<(), MonteCarloError> {
+        let dists = &system.inputs;
+        match self.sampling {
+            Sampling::Random => {
+                for l in 0..lanes {
+                    for (j, input) in dists.iter().enumerate() {
+                        inputs[j * lanes + l] = input.distribution.sample(&mut rng);
+                    }
+                }
+            }
+            Sampling::Qmc => {
+                let first = c * self.chunk as u64;
+                for l in 0..lanes {
+                    let i = first + l as u64;
+                    let seed = qmc_seed(self.seed, i >> QMC_BLOCK_BITS);
+                    let index = (i & ((1 << QMC_BLOCK_BITS) - 1)) as u32;
+                    for (j, input) in dists.iter().enumerate() {
+                        let v = f64::from(sobol_burley::sample(index, j as u32, seed));
+                        // Middle of the 2^-23 cell: inside (0, 1).
+                        let p = v + f64::powi(2.0, -24);
+                        inputs[j * lanes + l] =
+                            input.distribution.inverse_cdf(p).map_err(|source| {
+                                MonteCarloError::InverseCdf {
+                                    input: input.name.clone(),
+                                    source,
+                                }
+                            })?;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Simulates chunk `c` and reduces it to moments.
+    fn run_chunk(
+        &self,
+        system: &System,
+        plan: &BatchPlan,
+        c: u64,
+        stream: Xoshiro256PlusPlus,
+        w: &mut Worker,
+    ) -> Result<Moments, MonteCarloError> {
+        let first = c * self.chunk as u64;
+        let lanes = (self.samples - first).min(self.chunk as u64) as usize;
+        let m = plan.inputs();
+        let inputs = &mut w.inputs[..m * lanes];
+        self.draw(system, c, stream, lanes, inputs)?;
+        let n = plan.states();
+        let mut moments = Moments::empty(plan.recorded_len() * n);
+        moments.count = lanes as u64;
+        let mut r = 0;
+        let result = w.sim.run(plan, inputs, lanes, &mut |_, _, x| {
+            let (mean, m2) = (&mut moments.mean, &mut moments.m2);
+            let (mean, m2) = (&mut mean[r * n..(r + 1) * n], &mut m2[r * n..(r + 1) * n]);
+            record(x, lanes, mean, m2);
+            r += 1;
+        });
+        match result {
+            Ok(()) => Ok(moments),
+            Err(SimulateError::Diverged {
+                step,
+                time,
+                state,
+                lane,
+            }) => Err(MonteCarloError::SampleDiverged {
+                sample: first + lane as u64,
+                inputs: (0..m).map(|j| inputs[j * lanes + lane]).collect(),
+                step,
+                time,
+                state,
+            }),
+            Err(e) => Err(e.into()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::distribution::{Distribution, Normal, Uniform};
+    use crate::family::Family;
+    use crate::quadrature::GaussRule;
+    use crate::simulate::tests::{poly, states, term};
+    use crate::system::{Input, Integrator, TimeGrid};
+    use crate::tolerance::MC_STANDARD_ERRORS;
+
+    /// dy/dt = -k y, y(0) = 1, on [0, 1] with Euler dt = 1e-3, recorded every 100 steps.
+    fn decay(k: Distribution) -> System {
+        System {
+            name: "decay".into(),
+            states: states(&["y"]),
+            inputs: vec![Input {
+                name: "k".into(),
+                distribution: k,
+            }],
+            time_functions: vec![],
+            initial: vec![poly(vec![term(1.0, None, &[], &[])])],
+            rates: vec![poly(vec![term(-1.0, None, &[(0, 1)], &[(0, 1)])])],
+            grid: TimeGrid::new(1.0, 1e-3, Integrator::Euler)
+                .unwrap()
+                .with_record_every(100)
+                .unwrap(),
+        }
+    }
+
+    /// $E[(1 - k\,dt)^{p}]$ for $k \sim N(1, 0.1)$ by 600-point Gauss–Hermite: exact for
+    /// $p \le 1199$ (the means), and converged to rounding for the second moments ($p \le 2000$;
+    /// the integrand is close to $e^{-pk\,dt}$, entire).
+    fn euler_moment(p: i32) -> f64 {
+        let rule = GaussRule::new(Family::Hermite, 600).unwrap();
+        rule.integrate(|xi| (1.0 - (1.0 + 0.1 * xi) * 1e-3).powi(p))
+    }
+
+    fn normal_k() -> Distribution {
+        Normal::new(1.0, 0.1).unwrap().into()
+    }
+
+    #[test]
+    fn mean_and_variance_match_the_exact_euler_solution() {
+        let system = decay(normal_k());
+        let mc = MonteCarlo::new(100_000, 42).unwrap();
+        let res = mc.run(&system, None).unwrap();
+        assert_eq!(res.stats.len(), 11);
+        assert_eq!(res.flops_per_step, 3); // W*y with W = -k, + the Euler update
+        assert_eq!(res.flops_total_per_step, 300_000);
+        for r in 0..res.stats.len() {
+            let steps = (r * 100) as i32;
+            let mean = euler_moment(steps);
+            let var = euler_moment(2 * steps) - mean * mean;
+            let se = res.standard_error(r, 0);
+            // At t = 0 every sample is 1: se = 0, and the rule's weights sum to 1 within 1e-15.
+            assert!(
+                (res.stats.mean(r, 0) - mean).abs() <= MC_STANDARD_ERRORS * se + 1e-14,
+                "r {r}: {} vs {mean} (se {se})",
+                res.stats.mean(r, 0)
+            );
+            if r == 0 {
+                assert_eq!(res.stats.std(r, 0), 0.0);
+            } else {
+                let v = res.stats.std(r, 0).powi(2);
+                assert!((v / var - 1.0).abs() < 0.03, "r {r}: var {v} vs {var}");
+            }
+        }
+        assert_eq!(res.standard_errors()[10], res.standard_error(10, 0));
+    }
+
+    #[test]
+    fn qmc_is_more_accurate_than_random_sampling() {
+        let system = decay(normal_k());
+        let exact = euler_moment(1000);
+        let n = 4096;
+        let random = MonteCarlo::new(n, 7).unwrap().run(&system, None).unwrap();
+        let qmc = MonteCarlo::new(n, 7)
+            .unwrap()
+            .with_sampling(Sampling::Qmc)
+            .run(&system, None)
+            .unwrap();
+        let last = random.stats.len() - 1;
+        let e_random = (random.stats.mean(last, 0) - exact).abs();
+        let e_qmc = (qmc.stats.mean(last, 0) - exact).abs();
+        let se = random.standard_error(last, 0);
+        assert!(e_random < MC_STANDARD_ERRORS * se);
+        assert!(e_qmc < 0.05 * se, "qmc error {e_qmc}, random se {se}");
+        // Root-mean-square errors over 8 seeds each.
+        let rmse = |sampling: Sampling| {
+            let sq: f64 = (0..8)
+                .map(|seed| {
+                    let r = MonteCarlo::new(n, 100 + seed)
+                        .unwrap()
+                        .with_sampling(sampling)
+                        .run(&system, None)
+                        .unwrap();
+                    (r.stats.mean(last, 0) - exact).powi(2)
+                })
+                .sum();
+            (sq / 8.0).sqrt()
+        };
+        let (r_random, r_qmc) = (rmse(Sampling::Random), rmse(Sampling::Qmc));
+        assert!(
+            r_qmc < 0.05 * r_random,
+            "rmse qmc {r_qmc}, random {r_random}"
+        );
+        // Uniform inputs through the inverse CDF, beyond one Sobol' block of 2^16 points.
+        let system = decay(Uniform::new(0.5, 1.5).unwrap().into());
+        let qmc = MonteCarlo::new(70_000, 3)
+            .unwrap()
+            .with_sampling(Sampling::Qmc)
+            .run(&system, None)
+            .unwrap();
+        let rule = GaussRule::new(Family::Legendre, 600).unwrap();
+        let exact = rule.integrate(|xi| (1.0 - (1.0 + 0.5 * xi) * 1e-3).powi(1000));
+        let se = qmc.standard_error(last, 0);
+        assert!((qmc.stats.mean(last, 0) - exact).abs() < 0.05 * se);
+    }
+
+    #[test]
+    fn results_do_not_depend_on_the_thread_count() {
+        let system = decay(normal_k());
+        for sampling in [Sampling::Random, Sampling::Qmc] {
+            // 188 chunks of 16: three waves, a partial last chunk.
+            let mc = MonteCarlo::new(3000, 11)
+                .unwrap()
+                .with_chunk(16)
+                .unwrap()
+                .with_sampling(sampling);
+            let run = |threads: usize| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap()
+                    .install(|| mc.run(&system, None).unwrap())
+            };
+            let one = run(1);
+            let two = run(2);
+            for (a, b) in one.stats.mean.iter().zip(&two.stats.mean) {
+                assert_eq!(a.to_bits(), b.to_bits());
+            }
+            for (a, b) in one.stats.std.iter().zip(&two.stats.std) {
+                assert_eq!(a.to_bits(), b.to_bits());
+            }
+            let other = MonteCarlo::new(3000, 12)
+                .unwrap()
+                .with_chunk(16)
+                .unwrap()
+                .with_sampling(sampling)
+                .run(&system, None)
+                .unwrap();
+            assert_ne!(other.stats.mean, one.stats.mean);
+        }
+    }
+
+    #[test]
+    fn chunk_streams_are_jumps() {
+        // What run() hands out: successive jumps of one cursor.
+        let mut cursor = Xoshiro256PlusPlus::seed_from_u64(5);
+        for c in 0..4 {
+            assert_eq!(chunk_stream(5, c), cursor);
+            cursor.jump();
+        }
+        let mut a = chunk_stream(5, 3);
+        let mut b = Xoshiro256PlusPlus::seed_from_u64(5);
+        for _ in 0..3 {
+            b.jump();
+        }
+        assert_eq!(a, b);
+        use rand::Rng;
+        assert_eq!(a.next_u64(), b.next_u64());
+    }
+
+    #[test]
+    fn moments_merge_like_a_single_pass() {
+        let xs: Vec<f64> = (0..37)
+            .map(|i| (i as f64 * 0.37).sin() * 3.0 + 10.0)
+            .collect();
+        let mut total = Moments::empty(1);
+        for part in xs.chunks(5) {
+            let (mut mean, mut m2) = ([0.0], [0.0]);
+            record(part, part.len(), &mut mean, &mut m2);
+            let m = Moments {
+                count: part.len() as u64,
+                mean: mean.to_vec(),
+                m2: m2.to_vec(),
+            };
+            total.merge(&m);
+        }
+        let mean = xs.iter().sum::<f64>() / 37.0;
+        let m2: f64 = xs.iter().map(|x| (x - mean).powi(2)).sum();
+        assert_eq!(total.count, 37);
+        assert!((total.mean[0] - mean).abs() < 1e-13);
+        assert!((total.m2[0] / m2 - 1.0).abs() < 1e-12);
+        // Two rows at once; a constant row has M2 = 0 exactly.
+        let mut rows = xs.clone();
+        rows.extend(std::iter::repeat_n(2.5, 37));
+        let (mut means, mut m2s) = ([0.0; 2], [0.0; 2]);
+        record(&rows, 37, &mut means, &mut m2s);
+        assert!((means[0] - mean).abs() < 1e-13 && (m2s[0] / m2 - 1.0).abs() < 1e-12);
+        assert_eq!((means[1], m2s[1]), (2.5, 0.0));
+    }
+
+    #[test]
+    fn simd_and_scalar_sums_agree_bit_for_bit() {
+        for len in 1..=100 {
+            let v: Vec<f64> = (0..len)
+                .map(|i| (i as f64 * 0.77).sin() * 1e3 + 0.1)
+                .collect();
+            let exact: f64 = v.iter().sum();
+            let s = sums_scalar(&v, None);
+            assert!(
+                (s - exact).abs() < 1e-10 * exact.abs().max(1.0),
+                "len {len}"
+            );
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                for c in [None, Some(0.3)] {
+                    // SAFETY: AVX2 checked just above.
+                    let simd = unsafe { sums_avx2(&v, c) };
+                    assert_eq!(simd.to_bits(), sums_scalar(&v, c).to_bits(), "len {len}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn invalid_configurations_and_divergence_are_errors() {
+        assert_eq!(
+            MonteCarlo::new(1, 0),
+            Err(MonteCarloError::TooFewSamples { samples: 1 })
+        );
+        assert_eq!(
+            MonteCarlo::new(10, 0).unwrap().with_chunk(0),
+            Err(MonteCarloError::ZeroChunk { chunk: 0 })
+        );
+        let mut wide = decay(normal_k());
+        let extra = wide.inputs[0].clone();
+        wide.inputs = vec![extra; QMC_MAX_DIMENSIONS + 1];
+        let err = MonteCarlo::new(10, 0)
+            .unwrap()
+            .with_sampling(Sampling::Qmc)
+            .run(&wide, None)
+            .unwrap_err();
+        assert!(matches!(
+            err,
+            MonteCarloError::TooManyQmcDimensions { inputs: 257, .. }
+        ));
+        // dy/dt = a y^2 from y = 1 blows up at t = 1/a < 2.
+        let mut blow = decay(Uniform::new(0.9, 1.1).unwrap().into());
+        blow.rates = vec![poly(vec![term(1.0, None, &[(0, 1)], &[(0, 2)])])];
+        blow.grid = TimeGrid::new(2.0, 1e-3, Integrator::Euler).unwrap();
+        let err = MonteCarlo::new(300, 1)
+            .unwrap()
+            .run(&blow, None)
+            .unwrap_err();
+        match &err {
+            MonteCarloError::SampleDiverged {
+                sample,
+                inputs,
+                step,
+                state,
+                ..
+            } => {
+                assert_eq!(state, "y");
+                assert!(*sample < 300);
+                assert!(*step > 800 && *step < 1200, "{step}");
+                assert!(inputs[0] > 0.9 && inputs[0] < 1.1);
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(err.to_string().contains("state y"));
+    }
+
+    #[test]
+    fn progress_reaches_the_total() {
+        let system = decay(normal_k());
+        let seen = std::sync::Mutex::new(Vec::new());
+        let report = |done: u64, total: u64| seen.lock().unwrap().push((done, total));
+        MonteCarlo::new(1000, 1)
+            .unwrap()
+            .with_chunk(8)
+            .unwrap()
+            .run(&system, Some(&report))
+            .unwrap();
+        let seen = seen.into_inner().unwrap();
+        assert_eq!(seen, vec![(512, 1000), (1000, 1000)]);
+    }
+
+    /// `cargo test --release -p gpcsim --lib record_speed -- --ignored --nocapture`
+    #[test]
+    #[ignore]
+    fn record_speed() {
+        let lanes = 128;
+        let x: Vec<f64> = (0..4 * lanes).map(|i| (i as f64 * 0.1).sin()).collect();
+        let (mut m, mut q) = ([0.0; 4], [0.0; 4]);
+        let reps = 200_000;
+        let start = std::time::Instant::now();
+        let mut sink = 0.0;
+        for _ in 0..reps {
+            record(std::hint::black_box(&x), lanes, &mut m, &mut q);
+            sink += m[0] + q[3];
+        }
+        let ns = start.elapsed().as_secs_f64() * 1e9 / (reps * lanes) as f64;
+        println!("record: {ns:.3} ns per lane (4 states) ({sink})");
+    }
+
+    /// `cargo test --release -p gpcsim --lib montecarlo_speed -- --ignored --nocapture`
+    #[test]
+    #[ignore]
+    fn montecarlo_speed() {
+        let system = crate::simulate::tests::truck_shaped(2400);
+        // GPCSIM_MC_SAMPLES=1000000 for the full-size run.
+        let n = std::env::var("GPCSIM_MC_SAMPLES")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(200_000);
+        let res = MonteCarlo::new(n, 1).unwrap().run(&system, None).unwrap();
+        let per = res.wall_seconds * 1e9 / (n as f64 * 2400.0);
+        println!(
+            "{n} samples x 2400 steps on {} threads: {:.2} s, {per:.2} ns wall per sample-step, \
+             {:.1} s projected for 1e6 samples",
+            rayon::current_num_threads(),
+            res.wall_seconds,
+            res.wall_seconds * 1e6 / n as f64
+        );
+    }
+}
