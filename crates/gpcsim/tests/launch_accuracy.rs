@@ -32,14 +32,14 @@ fn galerkin_degree_4_matches_gauss_hermite_quadrature_at_every_step() {
     assert_eq!(g.len(), q.len());
     assert_eq!(g.len(), 2401);
     let mut worst = [(0.0f64, 0.0f64); 4];
-    for s in 0..4 {
+    for (s, worst) in worst.iter_mut().enumerate() {
         let mean_scale = (0..q.len()).map(|r| q.mean(r, s).abs()).fold(0.0, f64::max);
         let std_scale = (0..q.len()).map(|r| q.std(r, s)).fold(0.0, f64::max);
         for r in 0..g.len() {
             let em = rel(g.mean(r, s), q.mean(r, s), 1e-3 * mean_scale);
             let es = rel(g.std(r, s), q.std(r, s), 1e-3 * std_scale);
-            worst[s].0 = worst[s].0.max(em);
-            worst[s].1 = worst[s].1.max(es);
+            worst.0 = worst.0.max(em);
+            worst.1 = worst.1.max(es);
         }
     }
     eprintln!("worst relative errors (mean, std) per state: {worst:?}");
