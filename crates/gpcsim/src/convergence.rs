@@ -148,7 +148,13 @@ pub struct Equivalence {
     pub wall_ratio: f64,
     /// True when the equivalent size is beyond the largest measured Monte Carlo run.
     pub extrapolated: bool,
+    /// True when it is even beyond [`EXTRAPOLATION_LIMIT`], the paper's largest size: the
+    /// linear cost model is then an extrapolation over more than seven decades.
+    pub beyond_extrapolation_limit: bool,
 }
+
+/// The largest Monte Carlo size the paper extrapolates to.
+pub const EXTRAPOLATION_LIMIT: f64 = 1e13;
 
 /// Everything the study measured.
 #[derive(Debug, Clone)]
@@ -271,6 +277,7 @@ pub fn run(
                 flops_ratio: mc_flops / *flops as f64,
                 wall_ratio: mc_wall / wall,
                 extrapolated: n_eq > largest,
+                beyond_extrapolation_limit: n_eq > EXTRAPOLATION_LIMIT,
             });
         }
     }

@@ -5,9 +5,36 @@
 //! statistics and Sobol' indices, intrusive stochastic Galerkin with an allocation-free online
 //! step, non-intrusive collocation, and a reproducible parallel Monte Carlo baseline.
 //!
-//! The data flow: a [`system::System`] (compiled polynomial ODE with uncertain inputs) is solved by
-//! [`galerkin`], [`collocation`] or [`montecarlo`]; the first two give a [`pce::Pce`] trajectory,
-//! whose statistics and Sobol' indices come from [`pce`].
+//! The data flow: a [`system::System`] (compiled polynomial ODE with uncertain inputs) is solved
+//! by [`galerkin`], [`collocation`] or [`montecarlo`]; the first two give a
+//! [`pce::PceTrajectory`], whose statistics and Sobol' indices come from [`pce`] and [`stats`];
+//! Monte Carlo gives the same [`stats::Statistics`]. [`simulate`] is the one deterministic batch
+//! simulator behind collocation and Monte Carlo.
+//!
+//! ## On-board prediction
+//!
+//! Prepare once (offline), then predict from the current coefficient state over a horizon,
+//! repeatedly, into caller-owned buffers; nothing is allocated per step.
+//!
+//! ```
+//! use gpcsim::{galerkin::Galerkin, launch::TruckParams, system::Integrator};
+//!
+//! let system = TruckParams::default().system(Integrator::Euler).unwrap();
+//! let gpc = Galerkin::new(&system, 3).unwrap();            // offline: basis, tensors, terms
+//! let mut workspace = gpc.workspace();
+//! let mut x = gpc.initial().to_vec();                      // states × M coefficients
+//! let horizon = 500;                                        // 0.5 s ahead
+//! let mut trajectory = vec![0.0; horizon * gpc.state_len()];
+//! gpc.predict(0, horizon, &mut x, &mut workspace, Some(&mut trajectory)).unwrap();
+//! // Mean engine speed after 0.5 s (coefficient 0 of state 0), and its standard deviation.
+//! let m = gpc.terms();
+//! let mean = x[0];
+//! let std = x[1..m].iter().map(|c| c * c).sum::<f64>().sqrt();
+//! assert!(mean > 140.0 && mean < 150.0, "{mean}");
+//! assert!(std > 1.0 && std < 10.0, "{std}");
+//! // Continue from there (e.g. after updating x from a new state estimate).
+//! gpc.predict(horizon, horizon, &mut x, &mut workspace, None).unwrap();
+//! ```
 
 pub mod basis;
 pub mod collocation;
