@@ -35,3 +35,28 @@ pub fn print_csv(
         other => Ok(other?),
     }
 }
+
+/// A size-limited basis: `Basis::DEFAULT_LIMIT` terms unless `force`, with the hint in the error.
+pub fn limited_basis(
+    dims: usize,
+    degree: usize,
+    truncation: gpcsim::basis::Truncation,
+    force: bool,
+) -> anyhow::Result<gpcsim::basis::Basis> {
+    let limit = if force {
+        usize::MAX
+    } else {
+        gpcsim::basis::Basis::DEFAULT_LIMIT
+    };
+    gpcsim::basis::Basis::with_limit(dims, degree, truncation, limit)
+        .map_err(|e| force_hint(e, force))
+}
+
+/// Appends "pass --force" to a size error unless it was already forced.
+pub fn force_hint(e: impl std::fmt::Display, force: bool) -> anyhow::Error {
+    if force {
+        anyhow::anyhow!("{e}")
+    } else {
+        anyhow::anyhow!("{e} (pass --force to lift the limit)")
+    }
+}

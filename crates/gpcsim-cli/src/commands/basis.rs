@@ -2,7 +2,7 @@
 
 use anyhow::bail;
 use clap::Args;
-use gpcsim::basis::{Basis, Truncation, total_degree_size};
+use gpcsim::basis::{Truncation, total_degree_size};
 
 /// Multi-indices of a total-degree (or hyperbolic) basis, one per line, comma-separated, in the
 /// library's order: graded by total degree, lexicographically descending within a degree.
@@ -31,11 +31,6 @@ pub fn run(args: BasisArgs) -> anyhow::Result<()> {
     } else {
         Truncation::Hyperbolic { q: args.q }
     };
-    let limit = if args.force {
-        usize::MAX
-    } else {
-        Basis::DEFAULT_LIMIT
-    };
     let size = total_degree_size(args.dims, args.degree);
     if size > u32::MAX as u128 {
         bail!(
@@ -44,16 +39,7 @@ pub fn run(args: BasisArgs) -> anyhow::Result<()> {
             args.degree
         );
     }
-    let basis = Basis::with_limit(args.dims, args.degree, truncation, limit).map_err(|e| {
-        anyhow::anyhow!(
-            "{e}{}",
-            if args.force {
-                ""
-            } else {
-                " (pass --force to lift the limit)"
-            }
-        )
-    })?;
+    let basis = crate::output::limited_basis(args.dims, args.degree, truncation, args.force)?;
     crate::output::print_csv(
         &[],
         basis

@@ -42,22 +42,8 @@ pub fn run(args: TensorArgs) -> anyhow::Result<()> {
         bail!("--order must be at least 2, got {}", args.order);
     }
     let family = args.family.family(args.alpha, args.beta)?;
-    let limit = if args.force {
-        usize::MAX
-    } else {
-        Basis::DEFAULT_LIMIT
-    };
     let basis =
-        Basis::with_limit(args.dims, args.degree, Truncation::TotalDegree, limit).map_err(|e| {
-            anyhow::anyhow!(
-                "{e}{}",
-                if args.force {
-                    ""
-                } else {
-                    " (pass --force to lift the limit)"
-                }
-            )
-        })?;
+        crate::output::limited_basis(args.dims, args.degree, Truncation::TotalDegree, args.force)?;
     let families = vec![family; args.dims];
     let slots: Vec<&Basis> = (0..args.order).map(|_| &basis).collect();
     let started = Instant::now();
@@ -67,16 +53,9 @@ pub fn run(args: TensorArgs) -> anyhow::Result<()> {
     } else {
         TensorBuilder::DEFAULT_BYTE_LIMIT
     };
-    let tensor = builder.build_with_limit(byte_limit).map_err(|e| {
-        anyhow::anyhow!(
-            "{e}{}",
-            if args.force {
-                ""
-            } else {
-                " (pass --force to build it anyway)"
-            }
-        )
-    })?;
+    let tensor = builder
+        .build_with_limit(byte_limit)
+        .map_err(|e| crate::output::force_hint(e, args.force))?;
     let seconds = started.elapsed().as_secs_f64();
     crate::output::print_csv(
         &[
