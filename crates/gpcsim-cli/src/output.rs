@@ -1,5 +1,24 @@
 //! Terminal and stdout helpers.
 
+/// `println!` that ends quietly when stdout is closed (e.g. piped into `head`) instead of
+/// panicking; a human-readable summary has nothing left to say to a closed pipe.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `print!` with the same behaviour as [`outln!`].
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+pub(crate) use {out, outln};
+
 use std::io::Write;
 
 /// Folds a multi-line message into one line (clap's usage hints are dropped).

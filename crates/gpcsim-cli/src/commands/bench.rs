@@ -145,7 +145,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             format!("{} FLOPs/step/sample", mc.flops_per_step),
         );
     }
-    print!(
+    crate::output::out!(
         "{}",
         gpcsim_report::table::format_table(&["benchmark", "best time", "target", "note"], &rows)
     );

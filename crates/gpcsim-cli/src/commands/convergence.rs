@@ -108,7 +108,7 @@ pub fn run(args: ConvergenceArgs) -> anyhow::Result<()> {
             ),
         ]);
     }
-    print!(
+    crate::output::out!(
         "{}",
         gpcsim_report::table::format_table(
             &[
@@ -125,7 +125,7 @@ pub fn run(args: ConvergenceArgs) -> anyhow::Result<()> {
             &rows
         )
     );
-    println!("wrote {} files to {}", written.len(), out.display());
+    crate::output::outln!("wrote {} files to {}", written.len(), out.display());
     Ok(())
 }
 

@@ -256,9 +256,9 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
     } else {
         vec!["state", "gPC mean", "gPC std"]
     };
-    println!("at t = {} s:", system.grid.t_end());
-    print!("{}", gpcsim_report::table::format_table(&header, &rows));
-    println!(
+    crate::output::outln!("at t = {} s:", system.grid.t_end());
+    crate::output::out!("{}", gpcsim_report::table::format_table(&header, &rows));
+    crate::output::outln!(
         "gPC (M = {}): offline {:.2} ms, online {:.2} ms, {} FLOPs/step",
         galerkin.terms(),
         galerkin.offline_seconds() * 1e3,
@@ -266,7 +266,7 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
         galerkin.flops_per_step()
     );
     if let Some(mc) = &mc {
-        println!(
+        crate::output::outln!(
             "Monte Carlo (N = {}): {:.2} s on {} threads, {} FLOPs/step; speed-up of gPC: {:.0}x",
             mc.samples,
             mc.wall_seconds,
@@ -275,7 +275,7 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
             mc.wall_seconds / gpc_seconds
         );
     }
-    println!("wrote {} files to {}", written.len(), args.out.display());
+    crate::output::outln!("wrote {} files to {}", written.len(), args.out.display());
     Ok(())
 }
 

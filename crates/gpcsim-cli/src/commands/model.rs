@@ -14,13 +14,13 @@ pub fn run(args: ModelArgs) -> anyhow::Result<()> {
     match args.name {
         None => {
             for name in gpcsim_model::embedded_names() {
-                println!("{name}");
+                crate::output::outln!("{name}");
             }
             Ok(())
         }
         Some(name) => match gpcsim_model::embedded(&name) {
             Some(text) => {
-                print!("{text}");
+                crate::output::out!("{text}");
                 Ok(())
             }
             None => bail!(

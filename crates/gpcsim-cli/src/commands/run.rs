@@ -182,11 +182,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             ]
         })
         .collect();
-    println!("{} at t = {} s:", model.name, system.grid.t_end());
-    print!(
+    crate::output::outln!("{} at t = {} s:", model.name, system.grid.t_end());
+    crate::output::out!(
         "{}",
         gpcsim_report::table::format_table(&["state", "mean", "std"], &rows)
     );
-    println!("wrote {} files to {}", written.len(), out.display());
+    crate::output::outln!("wrote {} files to {}", written.len(), out.display());
     Ok(())
 }
