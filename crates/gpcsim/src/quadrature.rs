@@ -408,6 +408,54 @@ mod tests {
         }
     }
 
+    /// Abramowitz & Stegun, *Handbook of Mathematical Functions*, Table 25.4 (Gauss–Legendre,
+    /// n = 10, weight 1 on [-1, 1]) and Table 25.10 (Gauss–Hermite, n = 10, weight e^{-x^2}),
+    /// 15 significant digits; converted to the probability measures U(-1,1) and N(0,1).
+    #[test]
+    fn published_tables_n10() {
+        let legendre = [
+            (0.148874338981631, 0.295524224714753),
+            (0.433395394129247, 0.269266719309996),
+            (0.679409568299024, 0.219086362515982),
+            (0.865063366688985, 0.149451349150581),
+            (0.973906528517172, 0.066671344308688),
+        ];
+        let r = GaussRule::new(Family::Legendre, 10).unwrap();
+        for (i, (x, w)) in legendre.iter().enumerate() {
+            let (xn, wn) = (r.nodes[5 + i], r.weights[5 + i]);
+            assert!(
+                (xn - x).abs() <= QUADRATURE_TABLE * x,
+                "node {i}: {xn} vs {x}"
+            );
+            assert!(
+                (wn - w / 2.0).abs() <= QUADRATURE_TABLE * w / 2.0,
+                "weight {i}: {wn}"
+            );
+            // Symmetric partner.
+            assert_eq!(r.nodes[4 - i], -xn);
+        }
+        let hermite = [
+            (0.342901327223705, 0.610862633735326),
+            (1.036610829789514, 0.240138611082315),
+            (1.756683649299882, 0.338743944554811e-1),
+            (2.532731674232790, 0.134364574678124e-2),
+            (3.436159118837738, 0.764043285523262e-5),
+        ];
+        let r = GaussRule::new(Family::Hermite, 10).unwrap();
+        let (s2, spi) = (2f64.sqrt(), std::f64::consts::PI.sqrt());
+        for (i, (x, w)) in hermite.iter().enumerate() {
+            let (xn, wn) = (r.nodes[5 + i] / s2, r.weights[5 + i] * spi);
+            assert!(
+                (xn - x).abs() <= QUADRATURE_TABLE * x,
+                "node {i}: {xn} vs {x}"
+            );
+            assert!(
+                (wn - w).abs() <= QUADRATURE_TABLE * w,
+                "weight {i}: {wn} vs {w}"
+            );
+        }
+    }
+
     #[test]
     fn stable_to_200_points() {
         for f in families() {
