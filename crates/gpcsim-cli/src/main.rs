@@ -11,7 +11,11 @@ use std::process::ExitCode;
 
 /// Uncertainty quantification of ODE systems by generalized polynomial chaos.
 #[derive(Debug, Parser)]
-#[command(name = "gpcsim", version, about, long_about = None)]
+#[command(
+    name = "gpcsim",
+    version,
+    about = "Uncertainty quantification of ODE systems by generalized polynomial chaos: stochastic Galerkin, collocation, Monte Carlo"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -19,21 +23,13 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// The truck launch study: stochastic Galerkin against a Monte Carlo baseline (the main job).
     Launch(commands::launch::LaunchArgs),
-    /// Convergence and cost: gPC degrees and Monte Carlo sizes against a high-degree reference.
     Convergence(commands::convergence::ConvergenceArgs),
-    /// Any model file, by Galerkin, collocation or Monte Carlo.
     Run(commands::run::RunArgs),
-    /// Print an embedded model file.
     Model(commands::model::ModelArgs),
-    /// A Gauss rule of an Askey family as node,weight CSV.
     Quad(commands::quad::QuadArgs),
-    /// The multi-indices of a basis.
     Basis(commands::basis::BasisArgs),
-    /// Build a sparse Galerkin tensor: size, nonzeros, build time.
     Tensor(commands::tensor::TensorArgs),
-    /// Measure the speed targets.
     Bench(commands::bench::BenchArgs),
 }
 

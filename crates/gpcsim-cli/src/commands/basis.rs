@@ -4,6 +4,8 @@ use anyhow::bail;
 use clap::Args;
 use gpcsim::basis::{Truncation, total_degree_size};
 
+/// The multi-indices of a basis, one per line.
+///
 /// Multi-indices of a total-degree (or hyperbolic) basis, one per line, comma-separated, in the
 /// library's order: graded by total degree, lexicographically descending within a degree.
 #[derive(Debug, Args)]

@@ -10,6 +10,8 @@ use gpcsim::system::Integrator;
 use gpcsim::tensor::TensorBuilder;
 use std::time::Instant;
 
+/// Measures the speed targets.
+///
 /// Measures the speed targets: tensor builds, the Galerkin offline and online phases of the
 /// truck launch (online on one core), the compiled against the hand-written online step, and
 /// Monte Carlo with 10^6 samples on all cores.

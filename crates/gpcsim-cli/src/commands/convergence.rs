@@ -10,6 +10,8 @@ use gpcsim_report::{Color, Figure, Panel, Scale, Series};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
+/// Convergence and cost: gPC degrees and Monte Carlo sizes against a high-degree reference.
+///
 /// RMSE over all time steps of the mean and std of every state against a gPC reference of
 /// degree R, for gPC of degrees 1..P and Monte Carlo of each size in the list; FLOPs per time
 /// step counted from the kernels, measured wall time per step, and the Monte Carlo size of

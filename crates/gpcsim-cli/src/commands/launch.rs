@@ -12,6 +12,8 @@ use std::path::{Path, PathBuf};
 use crate::progress;
 use crate::study::{self, StudyResults};
 
+/// The truck launch study (the main job): stochastic Galerkin against a Monte Carlo baseline.
+///
 /// The truck launch and 1-2 upshift torque phase (shared/spec/launch-model.md), embedded: no
 /// input file needed. Intrusive stochastic Galerkin over (c, d, u1, lambda_c) with Hermite chaos of
 /// total degree P, against a Monte Carlo baseline on the same integrator and step. Writes

@@ -11,6 +11,8 @@ use std::path::PathBuf;
 use crate::progress;
 use crate::study::{self, StudyResults};
 
+/// Any model file, by Galerkin, collocation or Monte Carlo.
+///
 /// Runs a TOML model file (see `gpcsim model truck-launch` for an example) and writes
 /// stats.csv, sobol.csv (gPC methods), summary.json and figures into DIR.
 ///

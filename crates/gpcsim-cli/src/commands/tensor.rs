@@ -8,6 +8,8 @@ use std::time::Instant;
 
 use super::quad::FamilyName;
 
+/// Builds a sparse Galerkin tensor and reports its size and build time.
+///
 /// Builds <Phi_i Phi_j Phi_k> (order 3) or <Phi_i Phi_j Phi_k Phi_l> (order 4) over a total-degree
 /// basis and prints `dims,degree,order,family,terms,nonzeros,build_seconds` as CSV. The size is
 /// estimated first; above the limits (200,000 terms, 4 GiB of tensor) it refuses unless --force.
