@@ -231,6 +231,9 @@ pub struct Workspace {
 impl Galerkin {
     /// Refuse non-polynomial projection rules larger than this many nodes.
     pub const PROJECTION_LIMIT: usize = 200_000;
+    /// Refuse any offline tensor estimated above this size
+    /// before it is built (building takes about twice that for a moment).
+    pub const TENSOR_BYTE_LIMIT: u64 = 2 << 30;
 
     /// The offline phase for degree `degree`.
     pub fn new(system: &System, degree: usize) -> Result<Self, GalerkinError> {
@@ -344,7 +347,8 @@ impl Galerkin {
             let q_left = (q_out + degree).min(degree * left.degree() as usize);
             let b_out = basis_of(q_out)?;
             let b_left = basis_of(q_left)?;
-            let t = TensorBuilder::new(&families, &[&b_out, &b_left, &basis])?.build();
+            let t = TensorBuilder::new(&families, &[&b_out, &b_left, &basis])?
+                .build_with_limit(Self::TENSOR_BYTE_LIMIT)?;
             tensors.push(TensorReport {
                 name: format!(
                     "<Phi_i Phi_j Phi_k>, i<={q_out}, j<={q_left}, k<={degree} (chained product)"
@@ -393,7 +397,8 @@ impl Galerkin {
             let q_max = quad.iter().map(|x| x.1).max().unwrap_or(degree);
             let rows: BTreeSet<u32> = quad.iter().flat_map(|x| x.2.iter().copied()).collect();
             let b_out = basis_of(q_max)?;
-            let t = TensorBuilder::new(&families, &[&b_out, &basis, &basis])?.build();
+            let t = TensorBuilder::new(&families, &[&b_out, &basis, &basis])?
+                .build_with_limit(Self::TENSOR_BYTE_LIMIT)?;
             let mut block = QuadraticBlock {
                 rows: rows.iter().copied().collect(),
                 diag_start: vec![0],
@@ -1176,7 +1181,8 @@ fn multiplier_matrix(
     bq: &Basis,
     w: &[f64],
 ) -> Result<Csr, GalerkinError> {
-    let t = TensorBuilder::new(families, &[bp, bu, bq])?.build();
+    let t = TensorBuilder::new(families, &[bp, bu, bq])?
+        .build_with_limit(Galerkin::TENSOR_BYTE_LIMIT)?;
     let mut row_start = vec![0u32];
     let mut cols = Vec::new();
     let mut values = Vec::new();
