@@ -21,8 +21,9 @@
 //! partial product projected onto the degree its remaining factors need.
 //!
 //! **Non-polynomial terms** ($\exp$, division by an uncertain quantity, ...) are projected
-//! pseudo-spectrally at each evaluation on a tensor Gauss rule of $p+1$ points per input:
-//! this is approximate (aliasing), unlike everything above.
+//! pseudo-spectrally at each evaluation on a tensor Gauss rule of $2p+1$ points per input (or
+//! $p+1$ where that rule would exceed [`Galerkin::PROJECTION_PREFERRED`] nodes): this is
+//! approximate (aliasing and truncation), unlike everything above.
 //!
 //! ## Reference
 //! R. G. Ghanem, P. D. Spanos, *Stochastic Finite Elements: A Spectral Approach*, 1991;
@@ -231,6 +232,8 @@ pub struct Workspace {
 impl Galerkin {
     /// Refuse non-polynomial projection rules larger than this many nodes.
     pub const PROJECTION_LIMIT: usize = 200_000;
+    /// Use the finer 2p+1-point projection rule while it has at most this many nodes.
+    pub const PROJECTION_PREFERRED: usize = 10_000;
     /// Refuse any offline tensor estimated above this size
     /// before it is built (building takes about twice that for a moment).
     pub const TENSOR_BYTE_LIMIT: u64 = 2 << 30;
@@ -1214,14 +1217,22 @@ fn projection_rule(
     basis: &Basis,
     degree: usize,
 ) -> Result<Projection, GalerkinError> {
-    let points: u128 = (degree as u128 + 1).pow(families.len() as u32);
+    // 2p+1 points per input integrate h * Phi_i exactly when h is a polynomial of degree 3p+1,
+    // which keeps aliasing small; p+1 (exact to degree p+1 for h) when that rule is too large.
+    let dims = families.len() as u32;
+    let per_dim = if (2 * degree as u128 + 1).pow(dims) <= Galerkin::PROJECTION_PREFERRED as u128 {
+        2 * degree + 1
+    } else {
+        degree + 1
+    };
+    let points: u128 = (per_dim as u128).pow(dims);
     if points > Galerkin::PROJECTION_LIMIT as u128 {
         return Err(GalerkinError::ProjectionRuleTooLarge {
             points,
             limit: Galerkin::PROJECTION_LIMIT,
         });
     }
-    let rule = TensorRule::isotropic(families, degree + 1)?;
+    let rule = TensorRule::isotropic(families, per_dim)?;
     let m = basis.len();
     let evaluator = BasisEvaluator::new(basis, families);
     let mut scratch = evaluator.scratch();

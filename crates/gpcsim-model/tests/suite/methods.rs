@@ -117,6 +117,31 @@ fn ishigami_sobol_indices_by_collocation_through_the_model_path() {
 }
 
 #[test]
+fn ishigami_by_galerkin_projects_the_non_polynomial_terms() {
+    let m = model("ishigami");
+    let g = Galerkin::new(&m.system, 8).unwrap();
+    assert!(!g.is_exact());
+    let run = g.run().unwrap();
+    let last = run.trajectory.len() - 1;
+    let s = run.trajectory.sobol(last, 0);
+    let expected_first = [0.3139, 0.4424, 0.0];
+    let expected_total = [0.5576, 0.4424, 0.2437];
+    for j in 0..3 {
+        assert!(
+            (s.first(j) - expected_first[j]).abs() < 1e-3,
+            "S{j} = {}",
+            s.first(j)
+        );
+        assert!(
+            (s.total(j) - expected_total[j]).abs() < 1e-3,
+            "ST{j} = {}",
+            s.total(j)
+        );
+    }
+    assert!((run.trajectory.mean(last, 0) - 3.5).abs() < 1e-3);
+}
+
+#[test]
 fn oscillator_galerkin_agrees_with_collocation() {
     let m = model("oscillator-beta");
     let sys = &m.system;
