@@ -18,15 +18,22 @@ pub struct QuadArgs {
     /// Number of points N (the rule is exact to degree 2N-1).
     #[arg(long)]
     pub points: usize,
+    #[command(flatten)]
+    pub parameters: FamilyParameters,
+    /// Allow more than 10,000 points (the solver is O(N^2)).
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// The parameters of the Laguerre and Jacobi families.
+#[derive(Debug, Clone, Copy, Args)]
+pub struct FamilyParameters {
     /// Laguerre alpha, or Jacobi exponent of (1-x); > -1.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub alpha: f64,
     /// Jacobi exponent of (1+x); > -1.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub beta: f64,
-    /// Allow more than 10,000 points (the solver is O(N^2)).
-    #[arg(long)]
-    pub force: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -38,7 +45,8 @@ pub enum FamilyName {
 }
 
 impl FamilyName {
-    pub fn family(self, alpha: f64, beta: f64) -> anyhow::Result<Family> {
+    pub fn family(self, parameters: FamilyParameters) -> anyhow::Result<Family> {
+        let FamilyParameters { alpha, beta } = parameters;
         Ok(match self {
             FamilyName::Hermite => Family::Hermite,
             FamilyName::Legendre => Family::Legendre,
@@ -61,7 +69,7 @@ pub fn run(args: QuadArgs) -> anyhow::Result<()> {
             args.points
         );
     }
-    let family = args.family.family(args.alpha, args.beta)?;
+    let family = args.family.family(args.parameters)?;
     let rule = GaussRule::new(family, args.points)
         .with_context(|| format!("{} rule of {} points", family.name(), args.points))?;
     crate::output::print_csv(

@@ -6,7 +6,7 @@ use gpcsim::basis::{Basis, Truncation};
 use gpcsim::tensor::TensorBuilder;
 use std::time::Instant;
 
-use super::quad::FamilyName;
+use super::quad::{FamilyName, FamilyParameters};
 
 /// Builds a sparse Galerkin tensor and reports its size and build time.
 ///
@@ -25,12 +25,8 @@ pub struct TensorArgs {
     /// Family of every dimension.
     #[arg(long, value_enum, default_value_t = FamilyName::Hermite)]
     pub family: FamilyName,
-    /// Laguerre alpha or Jacobi (1-x) exponent.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-    pub alpha: f64,
-    /// Jacobi (1+x) exponent.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-    pub beta: f64,
+    #[command(flatten)]
+    pub parameters: FamilyParameters,
     /// Lift the size limits.
     #[arg(long)]
     pub force: bool,
@@ -43,7 +39,7 @@ pub fn run(args: TensorArgs) -> anyhow::Result<()> {
     if args.order < 2 {
         bail!("--order must be at least 2, got {}", args.order);
     }
-    let family = args.family.family(args.alpha, args.beta)?;
+    let family = args.family.family(args.parameters)?;
     let basis =
         crate::output::limited_basis(args.dims, args.degree, Truncation::TotalDegree, args.force)?;
     let families = vec![family; args.dims];

@@ -98,22 +98,7 @@ fn ishigami_sobol_indices_by_collocation_through_the_model_path() {
     let m = model("ishigami");
     let c = Collocation::tensor(12, 20).run(&m.system).unwrap();
     let last = c.pce.len() - 1;
-    let s = c.pce.sobol(last, 0);
-    // Closed forms for a = 7, b = 0.1 (Sudret 2008).
-    let expected_first = [0.3139, 0.4424, 0.0];
-    let expected_total = [0.5576, 0.4424, 0.2437];
-    for j in 0..3 {
-        assert!(
-            (s.first(j) - expected_first[j]).abs() < 1e-3,
-            "S{j} = {}",
-            s.first(j)
-        );
-        assert!(
-            (s.total(j) - expected_total[j]).abs() < 1e-3,
-            "ST{j} = {}",
-            s.total(j)
-        );
-    }
+    assert_ishigami_indices(&c.pce.sobol(last, 0));
 }
 
 #[test]
@@ -123,22 +108,19 @@ fn ishigami_by_galerkin_projects_the_non_polynomial_terms() {
     assert!(!g.is_exact());
     let run = g.run().unwrap();
     let last = run.trajectory.len() - 1;
-    let s = run.trajectory.sobol(last, 0);
+    assert_ishigami_indices(&run.trajectory.sobol(last, 0));
+    assert!((run.trajectory.mean(last, 0) - 3.5).abs() < 1e-3);
+}
+
+/// Closed-form Sobol' indices of Ishigami for a = 7, b = 0.1 (Sudret 2008), to 1e-3.
+fn assert_ishigami_indices(s: &gpcsim::pce::Sobol) {
     let expected_first = [0.3139, 0.4424, 0.0];
     let expected_total = [0.5576, 0.4424, 0.2437];
     for j in 0..3 {
-        assert!(
-            (s.first(j) - expected_first[j]).abs() < 1e-3,
-            "S{j} = {}",
-            s.first(j)
-        );
-        assert!(
-            (s.total(j) - expected_total[j]).abs() < 1e-3,
-            "ST{j} = {}",
-            s.total(j)
-        );
+        let (first, total) = (s.first(j), s.total(j));
+        assert!((first - expected_first[j]).abs() < 1e-3, "S{j} = {first}");
+        assert!((total - expected_total[j]).abs() < 1e-3, "ST{j} = {total}");
     }
-    assert!((run.trajectory.mean(last, 0) - 3.5).abs() < 1e-3);
 }
 
 #[test]
