@@ -169,7 +169,8 @@ pub struct ConvergenceResult {
     pub mc_wall_s_per_sample_step: f64,
 }
 
-/// The Monte Carlo FLOPs and seconds the study would spend, estimated before running.
+/// Seconds the study's Monte Carlo runs would take, estimated before running from the counted
+/// FLOPs at 1 GFLOP/s per core.
 pub fn estimate_mc_seconds(
     system: &System,
     config: &ConvergenceConfig,

@@ -140,8 +140,6 @@ struct Group {
     /// Length of the inner sum (size of $B_{q_U}$).
     inner_len: usize,
     members: Vec<Member>,
-    /// For $U = 1$ and members that are all degree <= 1, the inner sum is never materialised.
-    direct: bool,
 }
 
 /// All products of two states, fused into one pass over a symmetric third-order tensor.
@@ -514,13 +512,11 @@ impl Galerkin {
                     kappa,
                 })
                 .collect();
-            let direct = multiplier.is_none();
             groups.push(Group {
                 equation: e,
                 multiplier,
                 inner_len,
                 members,
-                direct,
             });
         }
 
@@ -719,23 +715,20 @@ impl Galerkin {
         dx.fill(0.0);
         for group in &self.groups {
             let out = &mut dx[group.equation * m..(group.equation + 1) * m];
-            if group.direct {
+            // U = 1: the inner sum goes straight into the output.
+            let Some(a) = &group.multiplier else {
                 for member in &group.members {
                     let kappa = kappa(&member.kappa, &ws.time_values, counter);
                     add_scaled(out, member.source, kappa, x, m, &ws.products, counter);
                 }
                 continue;
-            }
+            };
             let inner = &mut ws.inner[..group.inner_len];
             inner.fill(0.0);
             for member in &group.members {
                 let kappa = kappa(&member.kappa, &ws.time_values, counter);
                 add_scaled(inner, member.source, kappa, x, m, &ws.products, counter);
             }
-            let a = group
-                .multiplier
-                .as_ref()
-                .expect("non-direct groups have a multiplier");
             for (i, o) in out.iter_mut().enumerate() {
                 let (s, e) = (a.row_start[i] as usize, a.row_start[i + 1] as usize);
                 let mut acc = 0.0;

@@ -371,7 +371,6 @@ impl TruckParams {
             ],
             grid,
         };
-        let _ = (c, d, u1, lam);
         Ok(system)
     }
 
@@ -605,7 +604,7 @@ mod tests {
             for (s, (rate, want)) in sys.rates.iter().zip(expected).enumerate() {
                 let got = rate.eval(&sys.time_functions, t, k, &u, &x);
                 assert!(
-                    (got - want).abs() <= 1e-12 * want.abs().max(1.0),
+                    (got - want).abs() <= crate::tolerance::EXACT_RELATIVE * want.abs().max(1.0),
                     "state {s}: {got} vs {want}"
                 );
             }

@@ -781,14 +781,14 @@ mod tests {
             let others: Vec<u32> = counter[1..].iter().map(|&c| c as u32).collect();
             let stored = t.get(counter[0], &others);
             assert!(
-                (stored - exact).abs() < 1e-11,
+                (stored - exact).abs() < crate::tolerance::PROJECTION_ROUNDING,
                 "{counter:?}: stored {stored}, quadrature {exact}"
             );
             if stored != 0.0 {
                 dense_nonzeros += 1;
             } else {
                 // Structural zero: the brute-force value must be rounding noise.
-                assert!(exact.abs() < 1e-11);
+                assert!(exact.abs() < crate::tolerance::PROJECTION_ROUNDING);
             }
             let mut s = order;
             loop {

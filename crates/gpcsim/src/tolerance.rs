@@ -11,6 +11,11 @@ pub const WHOLE_STEPS: f64 = 1e-9;
 /// $\approx 100\,\varepsilon_\text{mach}$ with room for conditioning.
 pub const EXACT_RELATIVE: f64 = 1e-12;
 
+/// An exact projection computed two ways (sparse Galerkin sums against brute-force tensor
+/// quadrature over O(10^3) nodes) agrees to this, relative to the largest entry: the quadrature
+/// sums have cancellation of a few hundred ulps of their largest term.
+pub const PROJECTION_ROUNDING: f64 = 1e-11;
+
 /// Published Gauss–Hermite and Gauss–Legendre tables are given to 1e-13 relative or better.
 pub const QUADRATURE_TABLE: f64 = 1e-13;
 

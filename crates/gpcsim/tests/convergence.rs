@@ -5,26 +5,31 @@ use gpcsim::convergence::equivalent_samples;
 use gpcsim::galerkin::Galerkin;
 use gpcsim::launch::TruckParams;
 use gpcsim::montecarlo::MonteCarlo;
-use gpcsim::system::Integrator;
+use gpcsim::stats::Statistics;
+use gpcsim::system::{Integrator, System};
 
-#[test]
-fn gpc_rmse_falls_monotonically_with_degree() {
-    let system = TruckParams::default().system(Integrator::Euler).unwrap();
-    let reference = Galerkin::new(&system, 5)
+fn truck() -> System {
+    TruckParams::default().system(Integrator::Euler).unwrap()
+}
+
+/// Means and stds of the Galerkin solution of `degree` at every step.
+fn gpc_statistics(system: &System, degree: usize) -> Statistics {
+    Galerkin::new(system, degree)
         .unwrap()
         .run()
         .unwrap()
         .trajectory
-        .statistics();
+        .statistics()
+}
+
+#[test]
+fn gpc_rmse_falls_monotonically_with_degree() {
+    let system = truck();
+    let reference = gpc_statistics(&system, 5);
     for s in 0..4 {
         let mut previous = (f64::INFINITY, f64::INFINITY);
         for degree in 1..=4 {
-            let stats = Galerkin::new(&system, degree)
-                .unwrap()
-                .run()
-                .unwrap()
-                .trajectory
-                .statistics();
+            let stats = gpc_statistics(&system, degree);
             let (rm, rs) = stats.rmse_against(&reference, s);
             assert!(
                 rm < previous.0,
@@ -45,13 +50,8 @@ fn gpc_rmse_falls_monotonically_with_degree() {
 
 #[test]
 fn monte_carlo_rmse_follows_one_over_sqrt_n() {
-    let system = TruckParams::default().system(Integrator::Euler).unwrap();
-    let reference = Galerkin::new(&system, 5)
-        .unwrap()
-        .run()
-        .unwrap()
-        .trajectory
-        .statistics();
+    let system = truck();
+    let reference = gpc_statistics(&system, 5);
     // One run's errors at all times and states come from the same samples, so one run is one
     // draw of |Z| sigma/sqrt(N): average the squared normalised error over six fixed seeds
     // (then within [1/2, 2] with probability > 99.9 %, a chi distribution with 24 degrees of
@@ -86,7 +86,7 @@ fn monte_carlo_rmse_follows_one_over_sqrt_n() {
 
 #[test]
 fn flop_counts_are_what_the_kernels_execute() {
-    let system = TruckParams::default().system(Integrator::Euler).unwrap();
+    let system = truck();
     for degree in [1, 2, 4] {
         let g = Galerkin::new(&system, degree).unwrap();
         let m = g.terms() as u64;

@@ -6,10 +6,11 @@ use gpcsim::distribution::{Beta, Distribution, Gamma, Normal, Uniform};
 use gpcsim::galerkin::Galerkin;
 use gpcsim::launch::TruckParams;
 use gpcsim::pce::BasisEvaluator;
-use gpcsim::quadrature::{GaussRule, TensorRule};
+use gpcsim::quadrature::TensorRule;
 use gpcsim::system::{
     Expression, Input, Integrator, Monomial, StateInfo, System, Term, TimeFunction, TimeGrid,
 };
+use gpcsim::tolerance::PROJECTION_ROUNDING;
 
 /// Projection of the RHS by a tensor Gauss rule of `points` per dimension.
 fn quadrature_rhs(g: &Galerkin, x: &[f64], t: f64, step: usize, points: usize) -> Vec<f64> {
@@ -67,7 +68,7 @@ fn assert_close(a: &[f64], b: &[f64], what: &str) {
     let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     for (i, (x, y)) in a.iter().zip(b).enumerate() {
         assert!(
-            (x - y).abs() <= 1e-11 * scale,
+            (x - y).abs() <= PROJECTION_ROUNDING * scale,
             "{what}: entry {i}: galerkin {x} vs quadrature {y} (scale {scale})"
         );
     }
@@ -171,7 +172,6 @@ fn mixed_families_cubic_products_and_input_products_are_exact() {
         let mean_y0 = g.initial()[m];
         assert!((mean_y0 - 0.5 * 1.0 * 1.0).abs() < 1e-14);
     }
-    let _ = GaussRule::new(gpcsim::family::Family::Hermite, 2).unwrap();
 }
 
 #[test]

@@ -6,7 +6,21 @@ use gpcsim::collocation::Collocation;
 use gpcsim::galerkin::Galerkin;
 use gpcsim::launch::TruckParams;
 use gpcsim::montecarlo::MonteCarlo;
-use gpcsim::system::Integrator;
+use gpcsim::stats::Statistics;
+use gpcsim::system::{Integrator, System};
+
+fn truck() -> System {
+    TruckParams::default().system(Integrator::Euler).unwrap()
+}
+
+fn galerkin_degree_4(system: &System) -> Statistics {
+    Galerkin::new(system, 4)
+        .unwrap()
+        .run()
+        .unwrap()
+        .trajectory
+        .statistics()
+}
 use gpcsim::tolerance::MC_STANDARD_ERRORS;
 
 /// Relative difference, with the state's own scale (its largest |mean| or std over time) as the
@@ -17,13 +31,8 @@ fn rel(a: f64, b: f64, floor: f64) -> f64 {
 
 #[test]
 fn galerkin_degree_4_matches_gauss_hermite_quadrature_at_every_step() {
-    let system = TruckParams::default().system(Integrator::Euler).unwrap();
-    let g = Galerkin::new(&system, 4)
-        .unwrap()
-        .run()
-        .unwrap()
-        .trajectory
-        .statistics();
+    let system = truck();
+    let g = galerkin_degree_4(&system);
     let q = Collocation::tensor(4, 6)
         .run(&system)
         .unwrap()
@@ -57,13 +66,8 @@ fn galerkin_degree_4_matches_gauss_hermite_quadrature_at_every_step() {
 
 #[test]
 fn monte_carlo_agrees_within_four_standard_errors() {
-    let system = TruckParams::default().system(Integrator::Euler).unwrap();
-    let g = Galerkin::new(&system, 4)
-        .unwrap()
-        .run()
-        .unwrap()
-        .trajectory
-        .statistics();
+    let system = truck();
+    let g = galerkin_degree_4(&system);
     let mc = MonteCarlo::new(100_000, 11)
         .unwrap()
         .run(&system, None)

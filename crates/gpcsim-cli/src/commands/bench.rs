@@ -23,7 +23,7 @@ pub struct BenchArgs {
     /// Monte Carlo samples (0 to skip).
     #[arg(long, default_value_t = 1_000_000)]
     pub mc: u64,
-    /// Model file to time compiled against the Rust-built truck (default: the embedded truck file).
+    /// Skip timing the online step of the embedded models/truck-launch.toml.
     #[arg(long)]
     pub skip_model: bool,
 }

@@ -4,6 +4,7 @@
 use gpcsim::galerkin::Galerkin;
 use gpcsim::launch::TruckParams;
 use gpcsim::system::Integrator;
+use gpcsim::tolerance::EXACT_RELATIVE;
 
 #[test]
 fn model_file_truck_reproduces_the_built_in_launch() {
@@ -29,11 +30,11 @@ fn model_file_truck_reproduces_the_built_in_launch() {
             let (ma, mb) = (a.mean(r, s), b.mean(r, s));
             let (sa, sb) = (a.std(r, s), b.std(r, s));
             assert!(
-                (ma - mb).abs() <= 1e-12 * mb.abs().max(1e-300),
+                (ma - mb).abs() <= EXACT_RELATIVE * mb.abs().max(1e-300),
                 "mean r={r} s={s}: {ma} vs {mb}"
             );
             assert!(
-                (sa - sb).abs() <= 1e-12 * sb.abs().max(1e-300),
+                (sa - sb).abs() <= EXACT_RELATIVE * sb.abs().max(1e-300),
                 "std r={r} s={s}: {sa} vs {sb}"
             );
         }
