@@ -20,21 +20,10 @@
 //! $\xi_j$ ($\Phi_\alpha\, x$ then has degree $\le 2p$ per variable). For other outputs the
 //! projection is approximate (*aliasing* of the unresolved high-degree part onto the basis).
 //!
-//! **Smolyak** sparse grid by the combination technique (Smolyak 1963; Gerstner & Griebel 1998):
-//! with $Q^{(n)}$ the $n$-point Gauss rule of each input's family, $n(l) = l$ points at 1-D
-//! level $l \ge 1$ (linear growth; Gauss rules are not nested) and $q = d + \ell$ for the grid
-//! level $\ell \ge 0$,
-//! $$ A(q, d) = \sum_{\max(d,\, q-d+1) \le |l| \le q} (-1)^{q-|l|}\binom{d-1}{q-|l|}\;
-//!    Q^{(l_1)} \otimes \cdots \otimes Q^{(l_d)} .$$
-//! Nodes with exactly equal coordinates (e.g. the 0 of every odd symmetric rule) are merged by
-//! adding their weights (some weights are negative). $A(d + \ell, d)$ integrates every
-//! polynomial of *total* degree $\le 2\ell + 1$ exactly (Novak & Ritter 1999), so with
-//! $\ell \ge p$ the projection of an output of total degree $\le p$ is exact; otherwise it is
-//! approximate (aliasing, and the negative weights can amplify it). Level 0 is the single node
-//! at the means' standard points; in one dimension level $\ell$ is the $(\ell+1)$-point rule.
-//! With linear growth the sparse grid only saves nodes from about four inputs on (in 3-D, level
-//! 3 has ~80 nodes against the 64 of the $4^3$ tensor grid; in 6-D, level 2 has at most 91
-//! against $3^6 = 729$).
+//! **Smolyak** sparse grid ([`crate::quadrature::smolyak`]): the combination of Gauss rules
+//! of grid level `ℓ` integrates every polynomial of *total* degree `≤ 2ℓ + 1` exactly, so with
+//! `ℓ ≥ p` the projection of an output of total degree `≤ p` is exact; otherwise it is
+//! approximate (aliasing, and the negative weights can amplify it).
 //!
 //! Grids whose node count (an upper bound for Smolyak, before merging) exceeds
 //! [`Collocation::NODE_LIMIT`] are refused before anything is built.
@@ -47,12 +36,13 @@
 
 use crate::basis::{Basis, BasisError};
 use crate::family::Family;
+use crate::integrate::{Diverged, Run, SolverSettings};
 use crate::pce::{BasisEvaluator, PceTrajectory};
+use crate::quadrature::smolyak::{smolyak_rule, smolyak_size_bound};
 use crate::quadrature::{GaussRule, QuadratureError, TensorRule};
 use crate::simulate::{BatchPlan, BatchSimulator, SimulateError};
-use crate::system::System;
+use crate::system::Problem;
 use rayon::prelude::*;
-use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -61,51 +51,73 @@ use std::time::Instant;
 #[serde(rename_all = "lowercase")]
 pub enum Grid {
     /// Tensor product of Gauss rules with `points_per_dim` points each.
-    Tensor { points_per_dim: usize },
+    Tensor {
+        /// Gauss points per input.
+        points_per_dim: usize,
+    },
     /// Smolyak combination of Gauss rules, linear growth, grid level `level` (see the module).
-    Smolyak { level: usize },
+    Smolyak {
+        /// The grid level `ℓ`.
+        level: usize,
+    },
+}
+
+impl std::fmt::Display for Grid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Grid::Tensor { points_per_dim } => {
+                write!(f, "tensor Gauss grid of {points_per_dim} points per input")
+            }
+            Grid::Smolyak { level } => write!(f, "Smolyak grid of level {level}"),
+        }
+    }
 }
 
 /// Why a collocation run was refused or stopped.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum CollocationError {
+    /// The problem has no uncertain inputs.
     #[error("collocation needs at least one uncertain input")]
     NoInputs,
+    /// A tensor grid of 0 points per input.
     #[error("a tensor grid needs at least one point per input")]
     ZeroPoints,
-    #[error(
-        "the {grid:?} grid over {dims} inputs has about {estimated} nodes, above the limit of {limit}"
-    )]
+    /// The grid would have too many nodes.
+    #[error("the {grid} over {dims} inputs has about {estimated} nodes, above the limit of {limit}")]
     TooManyNodes {
+        /// The grid asked for.
         grid: Grid,
+        /// Inputs.
         dims: usize,
+        /// Its node count (an upper bound for Smolyak grids).
         estimated: u128,
+        /// The largest grid allowed.
         limit: usize,
     },
+    /// The basis could not be built.
     #[error(transparent)]
     Basis(#[from] BasisError),
+    /// A quadrature rule could not be built.
     #[error(transparent)]
     Quadrature(#[from] QuadratureError),
+    /// The simulator refused a batch.
     #[error(transparent)]
-    Simulate(#[from] SimulateError),
-    #[error(
-        "node {node} (inputs {inputs:?}) diverged: state {state} became non-finite at step {step} (t = {time})"
-    )]
-    NodeDiverged {
-        node: usize,
-        inputs: Vec<f64>,
-        step: usize,
-        time: f64,
-        state: String,
-    },
+    Simulate(SimulateError),
+    /// A node's simulation diverged.
+    #[error(transparent)]
+    Diverged(#[from] Diverged),
 }
 
 /// A collocation configuration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Collocation {
-    /// Total degree $p$ of the basis.
+    /// Total degree `p` of the basis.
     pub degree: usize,
+    /// The quadrature grid.
     pub grid: Grid,
+    /// How each node is integrated.
+    pub settings: SolverSettings,
 }
 
 /// What a run returns.
@@ -115,151 +127,15 @@ pub struct CollocationResult {
     pub pce: PceTrajectory,
     /// Quadrature nodes simulated (after merging, for Smolyak).
     pub nodes: usize,
+    /// Wall time of the whole run.
     pub wall_seconds: f64,
     /// Adds and multiplies per node per time step of the simulation
     /// ([`BatchPlan::flops_per_sample_step`]).
-    pub flops_per_step: u64,
+    pub flops_per_node_step: u64,
 }
 
 /// Nodes per simulated batch; fixed, so that results do not depend on the thread count.
 const CHUNK: usize = 64;
-
-/// $\binom{n}{k}$ in floating point (small arguments: exact).
-fn binomial(n: usize, k: usize) -> f64 {
-    (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
-}
-
-/// Upper bound on the Smolyak grid's nodes (before merging): $\sum_l \prod_i l_i$ over the
-/// combination's multi-indices, by a convolution over dimensions (no enumeration).
-pub fn smolyak_size_bound(dims: usize, level: usize) -> u128 {
-    if dims == 0 {
-        return 0;
-    }
-    let q = dims + level;
-    // ways[m] = sum over l in N_{>=1}^k with |l| = m of prod l_i, for k dims so far.
-    let mut ways: Vec<u128> = (0..=q).map(|m| m as u128).collect();
-    ways[0] = 0;
-    for _ in 1..dims {
-        let mut next = vec![0u128; q + 1];
-        for (m, &w) in ways.iter().enumerate() {
-            if w == 0 {
-                continue;
-            }
-            for (l, slot) in next.iter_mut().enumerate().take(q + 1).skip(m + 1) {
-                *slot = slot.saturating_add(w.saturating_mul((l - m) as u128));
-            }
-        }
-        ways = next;
-    }
-    let low = dims.max((q + 1).saturating_sub(dims));
-    ways[low..=q]
-        .iter()
-        .fold(0u128, |acc, &w| acc.saturating_add(w))
-}
-
-/// Smolyak rule of grid level `level` over `families` (see the module); refuses grids whose
-/// bound exceeds `limit` before building anything.
-pub fn smolyak_rule(
-    families: &[Family],
-    level: usize,
-    limit: usize,
-) -> Result<TensorRule, CollocationError> {
-    let d = families.len();
-    if d == 0 {
-        return Err(CollocationError::NoInputs);
-    }
-    let estimated = smolyak_size_bound(d, level);
-    if estimated > limit as u128 {
-        return Err(CollocationError::TooManyNodes {
-            grid: Grid::Smolyak { level },
-            dims: d,
-            estimated,
-            limit,
-        });
-    }
-    let q = d + level;
-    let max_points = level + 1;
-    let rules: Vec<Vec<GaussRule>> = families
-        .iter()
-        .map(|&f| (1..=max_points).map(|n| GaussRule::new(f, n)).collect())
-        .collect::<Result<_, _>>()?;
-    let low = d.max((q + 1).saturating_sub(d));
-    let mut index: HashMap<Vec<u64>, usize> = HashMap::new();
-    let mut nodes: Vec<f64> = Vec::new();
-    let mut weights: Vec<f64> = Vec::new();
-    let mut l = vec![1usize; d];
-    let mut key = vec![0u64; d];
-    let mut point = vec![0.0f64; d];
-    let mut counter = vec![0usize; d];
-    loop {
-        let norm: usize = l.iter().sum();
-        if (low..=q).contains(&norm) {
-            let j = q - norm;
-            let sign = if j.is_multiple_of(2) { 1.0 } else { -1.0 };
-            let coefficient = sign * binomial(d - 1, j);
-            // Tensor product of rules[i][l_i - 1] (odometer, dimension d-1 fastest).
-            counter.iter_mut().for_each(|c| *c = 0);
-            loop {
-                let mut w = coefficient;
-                for i in 0..d {
-                    let r = &rules[i][l[i] - 1];
-                    // -0.0 and 0.0 are the same node.
-                    let x = r.nodes[counter[i]] + 0.0;
-                    point[i] = x;
-                    key[i] = x.to_bits();
-                    w *= r.weights[counter[i]];
-                }
-                match index.get(&key) {
-                    Some(&at) => weights[at] += w,
-                    None => {
-                        index.insert(key.clone(), weights.len());
-                        nodes.extend_from_slice(&point);
-                        weights.push(w);
-                    }
-                }
-                let mut finished = true;
-                for i in (0..d).rev() {
-                    counter[i] += 1;
-                    if counter[i] < l[i] {
-                        finished = false;
-                        break;
-                    }
-                    counter[i] = 0;
-                }
-                if finished {
-                    break;
-                }
-            }
-        }
-        // Next multi-index with all l_i >= 1 and |l| <= q (odometer, dimension d-1 fastest;
-        // after a carry at i every later entry is 1, so none is skipped).
-        let mut finished = true;
-        for i in (0..d).rev() {
-            l[i] += 1;
-            if l.iter().sum::<usize>() <= q {
-                finished = false;
-                break;
-            }
-            l[i] = 1;
-        }
-        if finished {
-            break;
-        }
-    }
-    // Drop nodes whose merged weight cancelled exactly.
-    let mut rule = TensorRule {
-        nodes: Vec::with_capacity(nodes.len()),
-        weights: Vec::with_capacity(weights.len()),
-        dims: d,
-    };
-    for (qn, &w) in weights.iter().enumerate() {
-        if w != 0.0 {
-            rule.nodes.extend_from_slice(&nodes[qn * d..(qn + 1) * d]);
-            rule.weights.push(w);
-        }
-    }
-    Ok(rule)
-}
 
 /// One chunk's share of the coefficients, `(r*states + s)*M + alpha`.
 type Share = Vec<f64>;
@@ -268,21 +144,30 @@ impl Collocation {
     /// Refuses grids with more nodes than this.
     pub const NODE_LIMIT: usize = 10_000_000;
 
-    /// Degree `degree` on the tensor grid of `degree + 1` Gauss points per input.
+    /// Degree `degree` on the tensor grid of `degree + 1` Gauss points per input, Euler.
     pub fn new(degree: usize) -> Self {
         Self::tensor(degree, degree + 1)
     }
+    /// Degree `degree` on the tensor grid of `points_per_dim` Gauss points per input, Euler.
     pub fn tensor(degree: usize, points_per_dim: usize) -> Self {
         Self {
             degree,
             grid: Grid::Tensor { points_per_dim },
+            settings: SolverSettings::default(),
         }
     }
+    /// Degree `degree` on the Smolyak grid of level `level`, Euler.
     pub fn smolyak(degree: usize, level: usize) -> Self {
         Self {
             degree,
             grid: Grid::Smolyak { level },
+            settings: SolverSettings::default(),
         }
+    }
+    /// The same configuration integrating with `settings`.
+    pub fn with_settings(mut self, settings: SolverSettings) -> Self {
+        self.settings = settings;
+        self
     }
 
     /// Node count over `dims` inputs: exact for tensor grids, an upper bound (before merging)
@@ -322,14 +207,15 @@ impl Collocation {
                     .collect::<Result<Vec<_>, _>>()?;
                 Ok(TensorRule::with_limit(&rules, Self::NODE_LIMIT)?)
             }
-            Grid::Smolyak { level } => smolyak_rule(families, level, Self::NODE_LIMIT),
+            Grid::Smolyak { level } => Ok(smolyak_rule(families, level, Self::NODE_LIMIT)?),
         }
     }
 
-    /// Projects every state of `system` at every recorded time onto the basis.
-    pub fn run(&self, system: &System) -> Result<CollocationResult, CollocationError> {
+    /// Projects every state of `problem` at every recorded time onto the basis.
+    pub fn run(&self, problem: &Problem) -> Result<CollocationResult, CollocationError> {
         let start = Instant::now();
-        let plan = BatchPlan::new(system)?;
+        let system = problem.system();
+        let plan = BatchPlan::new(problem, self.settings);
         let dims = system.inputs.len();
         if dims == 0 {
             return Err(CollocationError::NoInputs);
@@ -368,8 +254,10 @@ impl Collocation {
 
         let mut pce = PceTrajectory::with_capacity(basis.clone(), families, n, recorded);
         let grid = plan.grid();
-        for (r, k) in (0..=grid.steps())
-            .filter(|&k| grid.is_recorded(k))
+        for (r, k) in self
+            .settings
+            .recorded_steps(grid.steps())
+            .into_iter()
             .enumerate()
         {
             pce.push(grid.time(k), &total[r * n * m..(r + 1) * n * m]);
@@ -378,14 +266,14 @@ impl Collocation {
             pce,
             nodes,
             wall_seconds: start.elapsed().as_secs_f64(),
-            flops_per_step: plan.flops_per_sample_step(),
+            flops_per_node_step: plan.flops_per_sample_step(),
         })
     }
 
     /// Simulates nodes `c*CHUNK..` and returns their share of the coefficients.
     fn run_chunk(
         &self,
-        system: &System,
+        system: &crate::system::System,
         plan: &BatchPlan,
         basis: &Basis,
         families: &[Family],
@@ -434,19 +322,25 @@ impl Collocation {
         });
         match result {
             Ok(()) => Ok(share),
-            Err(SimulateError::Diverged {
-                step,
-                time,
-                state,
-                lane,
-            }) => Err(CollocationError::NodeDiverged {
-                node: first + lane,
-                inputs: (0..dims).map(|j| inputs[j * lanes + lane]).collect(),
-                step,
-                time,
-                state,
-            }),
-            Err(e) => Err(e.into()),
+            Err(SimulateError::Diverged(d)) => {
+                let lane = match d.run {
+                    Run::Lane { lane } => lane,
+                    _ => 0,
+                };
+                let inputs = system
+                    .inputs
+                    .iter()
+                    .enumerate()
+                    .map(|(j, input)| (input.name.clone(), inputs[j * lanes + lane]))
+                    .collect();
+                Err(d
+                    .in_run(Run::Node {
+                        node: first + lane,
+                        inputs,
+                    })
+                    .into())
+            }
+            Err(e) => Err(CollocationError::Simulate(e)),
         }
     }
 }
@@ -455,13 +349,22 @@ impl Collocation {
 mod tests {
     use super::*;
     use crate::distribution::{Beta, Distribution, Gamma, Normal, Uniform};
-    use crate::simulate::tests::{poly, states, term};
-    use crate::system::{Expression, Input, Integrator, NonPolynomialTerm, Term, TimeGrid};
+    use crate::system::{Expression, Input, NonPolynomialTerm, System, Term, TimeGrid};
+    use crate::test_models::{poly, states, term};
     use std::f64::consts::PI;
 
+    fn problem(system: System) -> Problem {
+        Problem::new(system).unwrap()
+    }
+
+    /// Records every 100th step.
+    fn every_100(c: Collocation) -> Collocation {
+        c.with_settings(SolverSettings::default().with_record_every(100).unwrap())
+    }
+
     /// One Euler step of dt = 1 from y = 0: y(1) = f(u) exactly.
-    fn static_model(dists: &[Distribution], f: Expression) -> System {
-        System {
+    fn static_model(dists: &[Distribution], f: Expression) -> Problem {
+        problem(System {
             name: "static".into(),
             states: states(&["y"]),
             inputs: dists
@@ -475,8 +378,8 @@ mod tests {
             time_functions: vec![],
             initial: vec![poly(vec![])],
             rates: vec![f],
-            grid: TimeGrid::new(1.0, 1.0, Integrator::Euler).unwrap(),
-        }
+            grid: TimeGrid::new(1.0, 1.0).unwrap(),
+        })
     }
 
     fn input_term(c: f64, powers: &[(usize, u32)]) -> Term {
@@ -573,68 +476,6 @@ mod tests {
     }
 
     #[test]
-    fn smolyak_rule_structure() {
-        let fams = [Family::Hermite, Family::Legendre, Family::Legendre];
-        for level in 0..5 {
-            let rule = smolyak_rule(&fams, level, usize::MAX).unwrap();
-            let sum: f64 = rule.weights.iter().sum();
-            assert!((sum - 1.0).abs() < 1e-13, "level {level}: {sum}");
-            assert!(rule.len() as u128 <= smolyak_size_bound(3, level));
-            // Exact for total degree 2 level + 1: E[xi0^2 xi1^2 xi2^(2l-3)] etc.
-            let exact = |a: i32, b: i32, c: i32| -> f64 {
-                let h = |k: i32| {
-                    if k % 2 == 1 {
-                        0.0
-                    } else {
-                        (1..k).step_by(2).map(f64::from).product::<f64>()
-                    }
-                };
-                let lg = |k: i32| {
-                    if k % 2 == 1 {
-                        0.0
-                    } else {
-                        1.0 / f64::from(k + 1)
-                    }
-                };
-                h(a) * lg(b) * lg(c)
-            };
-            let deg = 2 * level as i32 + 1;
-            for (a, b) in [(0, 0), (deg - 1, 1), (2, deg - 2), (deg, 0)] {
-                let c = deg - a - b;
-                if a < 0 || b < 0 || c < 0 {
-                    continue;
-                }
-                let approx: f64 = (0..rule.len())
-                    .map(|q| {
-                        let x = rule.node(q);
-                        rule.weights[q] * x[0].powi(a) * x[1].powi(b) * x[2].powi(c)
-                    })
-                    .sum();
-                assert!(
-                    (approx - exact(a, b, c)).abs() < 1e-12 * exact(a, b, c).abs().max(1.0),
-                    "level {level}: {a} {b} {c}: {approx}"
-                );
-            }
-        }
-        // Level 0 is the single node at the standard means; 1-D level l is the (l+1)-point rule.
-        let zero = smolyak_rule(&fams, 0, 10).unwrap();
-        assert_eq!((zero.len(), zero.node(0)), (1, &[0.0, 0.0, 0.0][..]));
-        let one_d = smolyak_rule(&[Family::Hermite], 4, 10).unwrap();
-        assert_eq!(
-            one_d,
-            TensorRule::new(&[GaussRule::new(Family::Hermite, 5).unwrap()]).unwrap()
-        );
-        // Merging: without it, level 2 in 3-D would have the bound's node count.
-        let two = smolyak_rule(&fams, 2, usize::MAX).unwrap();
-        assert!((two.len() as u128) < smolyak_size_bound(3, 2));
-        // Sparse pays off in more dimensions: 6-D level 2 (exact to total degree 5) vs 3^6.
-        let six = smolyak_rule(&[Family::Legendre; 6], 2, usize::MAX).unwrap();
-        assert!(six.len() < 729 / 5, "{}", six.len());
-        // Bound by enumeration for small cases: level 1 in 2-D is 2x1 + 1x2 + 1x1 = 5 nodes.
-        assert_eq!(smolyak_size_bound(2, 1), 5);
-    }
-
-    #[test]
     fn ishigami_sobol_indices_from_a_tensor_grid() {
         let (a, b) = (7.0, 0.1);
         let u: Distribution = Uniform::new(-PI, PI).unwrap().into();
@@ -676,16 +517,15 @@ mod tests {
             time_functions: vec![],
             initial: vec![poly(vec![term(1.0, None, &[], &[])])],
             rates: vec![poly(vec![term(-1.0, None, &[(0, 1)], &[(0, 1)])])],
-            grid: TimeGrid::new(1.0, 1e-3, Integrator::Euler)
-                .unwrap()
-                .with_record_every(100)
-                .unwrap(),
+            grid: TimeGrid::new(1.0, 1e-3).unwrap(),
         }
     }
 
     #[test]
     fn decay_mean_matches_the_exact_euler_solution() {
-        let res = Collocation::tensor(8, 16).run(&decay_uniform()).unwrap();
+        let res = every_100(Collocation::tensor(8, 16))
+            .run(&problem(decay_uniform()))
+            .unwrap();
         assert_eq!(res.pce.len(), 11);
         // E[(1 - k dt)^n], k = 1 + 0.5 xi, by 600-point Gauss–Legendre: exact (degree <= 1199).
         let fine = GaussRule::new(Family::Legendre, 600).unwrap();
@@ -699,7 +539,7 @@ mod tests {
                 assert!((res.pce.std(r, 0) / var.sqrt() - 1.0).abs() < 1e-8, "r {r}");
             }
         }
-        assert_eq!(res.flops_per_step, 3);
+        assert_eq!(res.flops_per_node_step, 3);
     }
 
     #[test]
@@ -717,12 +557,13 @@ mod tests {
         system.rates[0]
             .terms
             .push(term(1.0, None, &[(1, 1), (2, 1)], &[]));
+        let system = problem(system);
         let run = |threads: usize| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| Collocation::tensor(4, 6).run(&system).unwrap())
+                .install(|| every_100(Collocation::tensor(4, 6)).run(&system).unwrap())
         };
         let (one, two) = (run(1), run(2));
         assert_eq!(one.nodes, 216);
@@ -736,7 +577,9 @@ mod tests {
         let mut system = decay_uniform();
         let extra = system.inputs[0].clone();
         system.inputs = vec![extra; 4];
-        let err = Collocation::tensor(2, 100).run(&system).unwrap_err();
+        let err = Collocation::tensor(2, 100)
+            .run(&problem(system.clone()))
+            .unwrap_err();
         assert_eq!(
             err,
             CollocationError::TooManyNodes {
@@ -750,17 +593,19 @@ mod tests {
         );
         assert!(err.to_string().contains("100000000"));
         assert!(matches!(
-            Collocation::smolyak(2, 60).run(&system),
+            Collocation::smolyak(2, 60).run(&problem(system.clone())),
             Err(CollocationError::TooManyNodes { .. })
         ));
         assert_eq!(
-            Collocation::tensor(2, 0).run(&system).unwrap_err(),
+            Collocation::tensor(2, 0)
+                .run(&problem(system.clone()))
+                .unwrap_err(),
             CollocationError::ZeroPoints
         );
         system.inputs.clear();
         system.rates = vec![poly(vec![term(-1.0, None, &[], &[(0, 1)])])];
         assert_eq!(
-            Collocation::new(2).run(&system).unwrap_err(),
+            Collocation::new(2).run(&problem(system)).unwrap_err(),
             CollocationError::NoInputs
         );
     }
@@ -770,17 +615,17 @@ mod tests {
         // dy/dt = k y^2 from y = 1 blows up at t = 1/k for the larger nodes.
         let mut system = decay_uniform();
         system.rates = vec![poly(vec![term(1.0, None, &[(0, 1)], &[(0, 2)])])];
-        system.grid = TimeGrid::new(2.0, 1e-3, Integrator::Euler).unwrap();
-        match Collocation::new(3).run(&system).unwrap_err() {
-            CollocationError::NodeDiverged {
-                node,
-                inputs,
+        system.grid = TimeGrid::new(2.0, 1e-3).unwrap();
+        match Collocation::new(3).run(&problem(system)).unwrap_err() {
+            CollocationError::Diverged(Diverged {
                 state,
+                run: Run::Node { node, inputs },
                 ..
-            } => {
+            }) => {
                 assert_eq!(state, "y");
                 assert!(node < 4);
-                assert!(inputs[0] > 0.5);
+                assert_eq!(inputs[0].0, "k");
+                assert!(inputs[0].1 > 0.5);
             }
             other => panic!("{other:?}"),
         }

@@ -13,10 +13,11 @@
 //! largest measured size its FLOPs and wall time are extrapolated linearly from the measured
 //! per-sample figures, and marked as such.
 
-use crate::galerkin::{Galerkin, GalerkinError};
-use crate::montecarlo::{MonteCarlo, MonteCarloError};
+use crate::integrate::SolverSettings;
+use crate::method::{Method as _, MethodError, StochasticGalerkin};
+use crate::montecarlo::MonteCarlo;
 use crate::stats::Statistics;
-use crate::system::System;
+use crate::system::Problem;
 
 /// Why a convergence study was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -30,16 +31,14 @@ pub enum ConvergenceError {
     #[error("Monte Carlo sample sizes must be increasing and >= 2: {previous} then {next}")]
     SamplesNotIncreasing { previous: u64, next: u64 },
     #[error(
-        "the study would take about {estimated_seconds:.0} s of Monte Carlo (limit {limit_seconds:.0} s); reduce --mc-samples"
+        "the study would take about {estimated_seconds:.0} s of Monte Carlo (limit {limit_seconds:.0} s): use fewer or smaller sample sizes"
     )]
     TooSlow {
         estimated_seconds: f64,
         limit_seconds: f64,
     },
     #[error(transparent)]
-    Galerkin(#[from] GalerkinError),
-    #[error(transparent)]
-    MonteCarlo(#[from] MonteCarloError),
+    Method(#[from] MethodError),
 }
 
 /// What to study.
@@ -51,6 +50,8 @@ pub struct ConvergenceConfig {
     pub seed: u64,
     /// Refuse studies whose Monte Carlo part is estimated above this (at 1 GFLOP/s per core).
     pub limit_seconds: f64,
+    /// How every method integrates.
+    pub settings: SolverSettings,
 }
 
 impl Default for ConvergenceConfig {
@@ -61,6 +62,7 @@ impl Default for ConvergenceConfig {
             mc_samples: vec![100, 1_000, 10_000, 100_000, 1_000_000],
             seed: 1,
             limit_seconds: 3600.0,
+            settings: SolverSettings::default(),
         }
     }
 }
@@ -171,55 +173,48 @@ pub struct ConvergenceResult {
 
 /// Seconds the study's Monte Carlo runs would take, estimated before running from the counted
 /// FLOPs at 1 GFLOP/s per core.
-pub fn estimate_mc_seconds(
-    system: &System,
-    config: &ConvergenceConfig,
-) -> Result<f64, ConvergenceError> {
-    let plan = crate::simulate::BatchPlan::new(system).map_err(MonteCarloError::from)?;
-    let per_sample = plan.flops_per_sample_step() as f64 * system.grid.steps() as f64;
+pub fn estimate_mc_seconds(problem: &Problem, config: &ConvergenceConfig) -> f64 {
+    let plan = crate::simulate::BatchPlan::new(problem, config.settings);
+    let per_sample = plan.flops_per_sample_step() as f64 * problem.grid.steps() as f64;
     let samples: f64 = config.mc_samples.iter().map(|&n| n as f64).sum();
     let cores = rayon::current_num_threads().max(1) as f64;
-    Ok(per_sample * samples / (1e9 * cores))
+    per_sample * samples / (1e9 * cores)
 }
 
-/// Runs the study: reference, gPC degrees 1..=max, Monte Carlo at every size.
+/// Runs the study: reference, gPC degrees 1..=max, Monte Carlo at every size, all through the
+/// [`Method`](crate::method::Method) interface.
 pub fn run(
-    system: &System,
+    problem: &Problem,
     config: &ConvergenceConfig,
-    progress: Option<&(dyn Fn(&str) + Sync)>,
+    progress: &mut dyn FnMut(&str),
 ) -> Result<ConvergenceResult, ConvergenceError> {
     config.validate()?;
-    let estimated_seconds = estimate_mc_seconds(system, config)?;
+    let estimated_seconds = estimate_mc_seconds(problem, config);
     if estimated_seconds > config.limit_seconds {
         return Err(ConvergenceError::TooSlow {
             estimated_seconds,
             limit_seconds: config.limit_seconds,
         });
     }
-    let say = |s: &str| {
-        if let Some(p) = progress {
-            p(s)
-        }
-    };
-    let steps = system.grid.steps();
-    say(&format!(
+    let steps = problem.grid.steps();
+    let gpc_method = |degree: usize| StochasticGalerkin::new(degree).with_settings(config.settings);
+    progress(&format!(
         "reference: gPC degree {}",
         config.reference_degree
     ));
-    let reference = Galerkin::new(system, config.reference_degree)?
-        .run()?
-        .trajectory
-        .statistics();
-    let names: Vec<String> = system.states.iter().map(|s| s.name.clone()).collect();
+    let reference = gpc_method(config.reference_degree)
+        .solve(problem, &mut |_| {})?
+        .statistics;
+    let names: Vec<String> = problem.states.iter().map(|s| s.name.clone()).collect();
     let mut rows = Vec::new();
     let mut gpc = Vec::new();
     for degree in 1..=config.max_degree {
-        say(&format!("gPC degree {degree}"));
-        let g = Galerkin::new(system, degree)?;
-        let run = g.run()?;
-        let stats = run.trajectory.statistics();
-        let flops = g.flops_per_step();
-        let wall = run.online_seconds / steps as f64;
+        progress(&format!("gPC degree {degree}"));
+        let solution = gpc_method(degree).solve(problem, &mut |_| {})?;
+        let terms = solution.pce.as_ref().map_or(0, |p| p.basis.len());
+        let flops = solution.cost.flops_per_step;
+        let wall = solution.cost.online_seconds / steps as f64;
+        let stats = solution.statistics;
         for (s, name) in names.iter().enumerate() {
             let (rmse_mean, rmse_std) = stats.rmse_against(&reference, s);
             rows.push(ConvergenceRow {
@@ -233,25 +228,28 @@ pub fn run(
                 equivalent_mc_samples: equivalent_samples(&reference, s, rmse_mean),
             });
         }
-        gpc.push((degree, g.terms(), flops, wall, stats));
+        gpc.push((degree, terms, flops, wall, stats));
     }
     let mut mc_flops_per_sample_step = 0;
     let mut mc_wall_s_per_sample_step = 0.0;
     for &n in &config.mc_samples {
-        say(&format!("Monte Carlo, {n} samples"));
-        let mc = MonteCarlo::new(n, config.seed)?.run(system, None)?;
-        let wall = mc.wall_seconds / steps as f64;
-        mc_flops_per_sample_step = mc.flops_per_step;
+        progress(&format!("Monte Carlo, {n} samples"));
+        let solution = MonteCarlo::new(n, config.seed)
+            .map_err(MethodError::from)?
+            .with_settings(config.settings)
+            .solve(problem, &mut |_| {})?;
+        let wall = solution.cost.online_seconds / steps as f64;
+        mc_flops_per_sample_step = solution.cost.flops_per_sample_step.unwrap_or(0);
         mc_wall_s_per_sample_step = wall / n as f64;
         for (s, name) in names.iter().enumerate() {
-            let (rmse_mean, rmse_std) = mc.stats.rmse_against(&reference, s);
+            let (rmse_mean, rmse_std) = solution.statistics.rmse_against(&reference, s);
             rows.push(ConvergenceRow {
                 method: Method::Mc,
                 size: n,
                 state: name.clone(),
                 rmse_mean,
                 rmse_std,
-                flops_per_step: mc.flops_total_per_step,
+                flops_per_step: solution.cost.flops_per_step,
                 wall_s_per_step: wall,
                 equivalent_mc_samples: n as f64,
             });

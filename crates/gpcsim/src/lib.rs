@@ -5,11 +5,13 @@
 //! statistics and Sobol' indices, intrusive stochastic Galerkin with an allocation-free online
 //! step, non-intrusive collocation, and a reproducible parallel Monte Carlo baseline.
 //!
-//! The data flow: a [`system::System`] (compiled polynomial ODE with uncertain inputs) is solved
-//! by [`galerkin`], [`collocation`] or [`montecarlo`]; the first two give a
-//! [`pce::PceTrajectory`], whose statistics and Sobol' indices come from [`pce`] and [`stats`];
-//! Monte Carlo gives the same [`stats::Statistics`]. [`simulate`] is the one deterministic batch
-//! simulator behind collocation and Monte Carlo.
+//! The data flow: a [`system::System`] (compiled polynomial ODE with uncertain inputs) is
+//! validated once into a [`system::Problem`]; any [`method::Method`] — stochastic Galerkin,
+//! collocation, Monte Carlo — solves it into one [`method::Solution`] (statistics over time, the
+//! PCE trajectory where there is one, cost, exactness, error estimate). Every method integrates
+//! time with the one stepper of [`integrate`] under [`integrate::SolverSettings`] kept apart
+//! from the problem; [`simulate`] is the deterministic batch simulator behind collocation and
+//! Monte Carlo, [`galerkin`] the on-board offline/online object.
 //!
 //! ## On-board prediction
 //!
@@ -17,10 +19,10 @@
 //! repeatedly, into caller-owned buffers; nothing is allocated per step.
 //!
 //! ```
-//! use gpcsim::{galerkin::Galerkin, launch::TruckParams, system::Integrator};
+//! use gpcsim::{galerkin::Galerkin, integrate::SolverSettings, test_models};
 //!
-//! let system = TruckParams::default().system(Integrator::Euler).unwrap();
-//! let gpc = Galerkin::new(&system, 3).unwrap();            // offline: basis, tensors, terms
+//! let problem = test_models::truck();                     // the hand-written truck oracle
+//! let gpc = Galerkin::new(&problem, 3, SolverSettings::default()).unwrap(); // offline
 //! let mut workspace = gpc.workspace();
 //! let mut x = gpc.initial().to_vec();                      // states × M coefficients
 //! let horizon = 500;                                        // 0.5 s ahead
@@ -42,7 +44,8 @@ pub mod convergence;
 pub mod distribution;
 pub mod family;
 pub mod galerkin;
-pub mod launch;
+pub mod integrate;
+pub mod method;
 pub mod montecarlo;
 pub mod pce;
 pub mod quadrature;
@@ -50,4 +53,5 @@ pub mod simulate;
 pub mod stats;
 pub mod system;
 pub mod tensor;
+pub mod test_models;
 pub mod tolerance;

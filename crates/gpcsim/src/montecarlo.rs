@@ -38,9 +38,10 @@
 //! scrambling*, JCGT 9(4) (2020); A. B. Owen, *Monte Carlo theory, methods and examples*, ch. 17.
 
 use crate::distribution::DistributionError;
+use crate::integrate::{Diverged, Run, SolverSettings};
 use crate::simulate::{BatchPlan, BatchSimulator, SimulateError};
 use crate::stats::Statistics;
-use crate::system::System;
+use crate::system::{Problem, System};
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
@@ -77,30 +78,42 @@ impl Sampling {
 
 /// Why a Monte Carlo run was refused or stopped.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum MonteCarloError {
+    /// Fewer than 2 samples (no standard deviation).
     #[error("Monte Carlo needs at least 2 samples, got {samples}")]
-    TooFewSamples { samples: u64 },
-    #[error("chunk size must be at least 1 sample, got {chunk}")]
-    ZeroChunk { chunk: usize },
-    #[error(transparent)]
-    Simulate(#[from] SimulateError),
-    #[error(
-        "sample {sample} (inputs {inputs:?}) diverged: state {state} became non-finite at step {step} (t = {time})"
-    )]
-    SampleDiverged {
-        sample: u64,
-        inputs: Vec<f64>,
-        step: usize,
-        time: f64,
-        state: String,
+    TooFewSamples {
+        /// Samples asked for.
+        samples: u64,
     },
+    /// A chunk of 0 samples.
+    #[error("chunk size must be at least 1 sample, got {chunk}")]
+    ZeroChunk {
+        /// Chunk size asked for.
+        chunk: usize,
+    },
+    /// The simulator refused a batch.
+    #[error(transparent)]
+    Simulate(SimulateError),
+    /// A sample's simulation diverged.
+    #[error(transparent)]
+    Diverged(#[from] Diverged),
+    /// More inputs than Sobol' dimensions.
     #[error(
         "quasi-Monte Carlo supports at most {max} inputs (one Sobol' dimension each), the system has {inputs}"
     )]
-    TooManyQmcDimensions { inputs: usize, max: usize },
+    TooManyQmcDimensions {
+        /// Inputs of the problem.
+        inputs: usize,
+        /// Sobol' dimensions available.
+        max: usize,
+    },
+    /// An input's inverse CDF failed at a QMC point.
     #[error("inverse CDF of input {input} failed: {source}")]
     InverseCdf {
+        /// The input's name.
         input: String,
+        /// Why.
         source: DistributionError,
     },
 }
@@ -112,6 +125,7 @@ pub struct MonteCarlo {
     seed: u64,
     sampling: Sampling,
     chunk: usize,
+    settings: SolverSettings,
 }
 
 /// What a run returns.
@@ -125,9 +139,9 @@ pub struct MonteCarloResult {
     pub chunk: usize,
     pub wall_seconds: f64,
     /// Adds and multiplies per sample per time step ([`BatchPlan::flops_per_sample_step`]).
+    pub flops_per_sample_step: u64,
+    /// `flops_per_sample_step * samples`: the whole ensemble's operations per time step.
     pub flops_per_step: u64,
-    /// `flops_per_step * samples`.
-    pub flops_total_per_step: u64,
 }
 
 impl MonteCarloResult {
@@ -333,7 +347,17 @@ impl MonteCarlo {
             seed,
             sampling: Sampling::Random,
             chunk: Self::DEFAULT_CHUNK,
+            settings: SolverSettings::default(),
         })
+    }
+    /// The same configuration integrating with `settings`.
+    pub fn with_settings(mut self, settings: SolverSettings) -> Self {
+        self.settings = settings;
+        self
+    }
+    /// How each sample is integrated.
+    pub fn settings(&self) -> &SolverSettings {
+        &self.settings
     }
     pub fn with_sampling(mut self, sampling: Sampling) -> Self {
         self.sampling = sampling;
@@ -360,14 +384,15 @@ impl MonteCarlo {
         self.chunk
     }
 
-    /// Runs all samples of `system`; `progress(done, total)` is called after every wave.
+    /// Runs all samples of `problem`; `progress(done, total)` is called after every wave.
     pub fn run(
         &self,
-        system: &System,
-        progress: Option<&(dyn Fn(u64, u64) + Sync)>,
+        problem: &Problem,
+        progress: &mut dyn FnMut(u64, u64),
     ) -> Result<MonteCarloResult, MonteCarloError> {
         let start = Instant::now();
-        let plan = BatchPlan::new(system)?;
+        let system = problem.system();
+        let plan = BatchPlan::new(problem, self.settings);
         if self.sampling == Sampling::Qmc && plan.inputs() > QMC_MAX_DIMENSIONS {
             return Err(MonteCarloError::TooManyQmcDimensions {
                 inputs: plan.inputs(),
@@ -404,9 +429,7 @@ impl MonteCarlo {
             for r in results {
                 total.merge(&r?);
             }
-            if let Some(p) = progress {
-                p((wave_end * chunk).min(self.samples), self.samples);
-            }
+            progress((wave_end * chunk).min(self.samples), self.samples);
             wave_start = wave_end;
         }
 
@@ -414,8 +437,10 @@ impl MonteCarlo {
         let denom = (total.count - 1) as f64;
         let mut std = vec![0.0; n];
         let grid = plan.grid();
-        for (r, k) in (0..=grid.steps())
-            .filter(|&k| grid.is_recorded(k))
+        for (r, k) in self
+            .settings
+            .recorded_steps(grid.steps())
+            .into_iter()
             .enumerate()
         {
             for (s, v) in std.iter_mut().enumerate() {
@@ -423,7 +448,7 @@ impl MonteCarlo {
             }
             stats.push(grid.time(k), &total.mean[r * n..(r + 1) * n], &std);
         }
-        let flops_per_step = plan.flops_per_sample_step();
+        let flops_per_sample_step = plan.flops_per_sample_step();
         Ok(MonteCarloResult {
             stats,
             samples: self.samples,
@@ -431,8 +456,8 @@ impl MonteCarlo {
             sampling: self.sampling,
             chunk: self.chunk,
             wall_seconds: start.elapsed().as_secs_f64(),
-            flops_per_step,
-            flops_total_per_step: flops_per_step.saturating_mul(self.samples),
+            flops_per_sample_step,
+            flops_per_step: flops_per_sample_step.saturating_mul(self.samples),
         })
     }
 
@@ -504,19 +529,25 @@ impl MonteCarlo {
         });
         match result {
             Ok(()) => Ok(moments),
-            Err(SimulateError::Diverged {
-                step,
-                time,
-                state,
-                lane,
-            }) => Err(MonteCarloError::SampleDiverged {
-                sample: first + lane as u64,
-                inputs: (0..m).map(|j| inputs[j * lanes + lane]).collect(),
-                step,
-                time,
-                state,
-            }),
-            Err(e) => Err(e.into()),
+            Err(SimulateError::Diverged(d)) => {
+                let lane = match d.run {
+                    Run::Lane { lane } => lane,
+                    _ => 0,
+                };
+                let inputs = system
+                    .inputs
+                    .iter()
+                    .enumerate()
+                    .map(|(j, input)| (input.name.clone(), inputs[j * lanes + lane]))
+                    .collect();
+                Err(d
+                    .in_run(Run::Sample {
+                        sample: first + lane as u64,
+                        inputs,
+                    })
+                    .into())
+            }
+            Err(e) => Err(MonteCarloError::Simulate(e)),
         }
     }
 }
@@ -527,9 +558,18 @@ mod tests {
     use crate::distribution::{Distribution, Normal, Uniform};
     use crate::family::Family;
     use crate::quadrature::GaussRule;
-    use crate::simulate::tests::{poly, states, term};
-    use crate::system::{Input, Integrator, TimeGrid};
+    use crate::system::{Input, TimeGrid};
+    use crate::test_models::{poly, states, term};
     use crate::tolerance::MC_STANDARD_ERRORS;
+
+    fn problem(system: &System) -> Problem {
+        Problem::new(system.clone()).unwrap()
+    }
+
+    /// Records every 100th step.
+    fn every_100() -> SolverSettings {
+        SolverSettings::default().with_record_every(100).unwrap()
+    }
 
     /// dy/dt = -k y, y(0) = 1, on [0, 1] with Euler dt = 1e-3, recorded every 100 steps.
     fn decay(k: Distribution) -> System {
@@ -543,10 +583,7 @@ mod tests {
             time_functions: vec![],
             initial: vec![poly(vec![term(1.0, None, &[], &[])])],
             rates: vec![poly(vec![term(-1.0, None, &[(0, 1)], &[(0, 1)])])],
-            grid: TimeGrid::new(1.0, 1e-3, Integrator::Euler)
-                .unwrap()
-                .with_record_every(100)
-                .unwrap(),
+            grid: TimeGrid::new(1.0, 1e-3).unwrap(),
         }
     }
 
@@ -566,10 +603,11 @@ mod tests {
     fn mean_and_variance_match_the_exact_euler_solution() {
         let system = decay(normal_k());
         let mc = MonteCarlo::new(100_000, 42).unwrap();
-        let res = mc.run(&system, None).unwrap();
+        let res = mc.with_settings(every_100())
+            .run(&problem(&system), &mut |_, _| {}).unwrap();
         assert_eq!(res.stats.len(), 11);
-        assert_eq!(res.flops_per_step, 3); // W*y with W = -k, + the Euler update
-        assert_eq!(res.flops_total_per_step, 300_000);
+        assert_eq!(res.flops_per_sample_step, 3); // W*y with W = -k, + the Euler update
+        assert_eq!(res.flops_per_step, 300_000);
         for r in 0..res.stats.len() {
             let steps = (r * 100) as i32;
             let mean = euler_moment(steps);
@@ -596,11 +634,13 @@ mod tests {
         let system = decay(normal_k());
         let exact = euler_moment(1000);
         let n = 4096;
-        let random = MonteCarlo::new(n, 7).unwrap().run(&system, None).unwrap();
+        let random = MonteCarlo::new(n, 7).unwrap().with_settings(every_100())
+            .run(&problem(&system), &mut |_, _| {}).unwrap();
         let qmc = MonteCarlo::new(n, 7)
             .unwrap()
             .with_sampling(Sampling::Qmc)
-            .run(&system, None)
+            .with_settings(every_100())
+            .run(&problem(&system), &mut |_, _| {})
             .unwrap();
         let last = random.stats.len() - 1;
         let e_random = (random.stats.mean(last, 0) - exact).abs();
@@ -615,7 +655,8 @@ mod tests {
                     let r = MonteCarlo::new(n, 100 + seed)
                         .unwrap()
                         .with_sampling(sampling)
-                        .run(&system, None)
+                        .with_settings(every_100())
+            .run(&problem(&system), &mut |_, _| {})
                         .unwrap();
                     (r.stats.mean(last, 0) - exact).powi(2)
                 })
@@ -632,7 +673,8 @@ mod tests {
         let qmc = MonteCarlo::new(70_000, 3)
             .unwrap()
             .with_sampling(Sampling::Qmc)
-            .run(&system, None)
+            .with_settings(every_100())
+            .run(&problem(&system), &mut |_, _| {})
             .unwrap();
         let rule = GaussRule::new(Family::Legendre, 600).unwrap();
         let exact = rule.integrate(|xi| (1.0 - (1.0 + 0.5 * xi) * 1e-3).powi(1000));
@@ -655,7 +697,8 @@ mod tests {
                     .num_threads(threads)
                     .build()
                     .unwrap()
-                    .install(|| mc.run(&system, None).unwrap())
+                    .install(|| mc.with_settings(every_100())
+            .run(&problem(&system), &mut |_, _| {}).unwrap())
             };
             let one = run(1);
             let two = run(2);
@@ -670,7 +713,8 @@ mod tests {
                 .with_chunk(16)
                 .unwrap()
                 .with_sampling(sampling)
-                .run(&system, None)
+                .with_settings(every_100())
+            .run(&problem(&system), &mut |_, _| {})
                 .unwrap();
             assert_ne!(other.stats.mean, one.stats.mean);
         }
@@ -763,7 +807,8 @@ mod tests {
         let err = MonteCarlo::new(10, 0)
             .unwrap()
             .with_sampling(Sampling::Qmc)
-            .run(&wide, None)
+            .with_settings(every_100())
+            .run(&problem(&wide), &mut |_, _| {})
             .unwrap_err();
         assert!(matches!(
             err,
@@ -772,23 +817,23 @@ mod tests {
         // dy/dt = a y^2 from y = 1 blows up at t = 1/a < 2.
         let mut blow = decay(Uniform::new(0.9, 1.1).unwrap().into());
         blow.rates = vec![poly(vec![term(1.0, None, &[(0, 1)], &[(0, 2)])])];
-        blow.grid = TimeGrid::new(2.0, 1e-3, Integrator::Euler).unwrap();
+        blow.grid = TimeGrid::new(2.0, 1e-3).unwrap();
         let err = MonteCarlo::new(300, 1)
             .unwrap()
-            .run(&blow, None)
+            .with_settings(every_100())
+            .run(&problem(&blow), &mut |_, _| {})
             .unwrap_err();
         match &err {
-            MonteCarloError::SampleDiverged {
-                sample,
-                inputs,
+            MonteCarloError::Diverged(Diverged {
+                run: Run::Sample { sample, inputs },
                 step,
                 state,
                 ..
-            } => {
+            }) => {
                 assert_eq!(state, "y");
                 assert!(*sample < 300);
                 assert!(*step > 800 && *step < 1200, "{step}");
-                assert!(inputs[0] > 0.9 && inputs[0] < 1.1);
+                assert!(inputs[0].1 > 0.9 && inputs[0].1 < 1.1);
             }
             other => panic!("{other:?}"),
         }
@@ -798,15 +843,13 @@ mod tests {
     #[test]
     fn progress_reaches_the_total() {
         let system = decay(normal_k());
-        let seen = std::sync::Mutex::new(Vec::new());
-        let report = |done: u64, total: u64| seen.lock().unwrap().push((done, total));
+        let mut seen = Vec::new();
         MonteCarlo::new(1000, 1)
             .unwrap()
             .with_chunk(8)
             .unwrap()
-            .run(&system, Some(&report))
+            .run(&problem(&system), &mut |done, total| seen.push((done, total)))
             .unwrap();
-        let seen = seen.into_inner().unwrap();
         assert_eq!(seen, vec![(512, 1000), (1000, 1000)]);
     }
 
@@ -832,13 +875,16 @@ mod tests {
     #[test]
     #[ignore]
     fn montecarlo_speed() {
-        let system = crate::simulate::tests::truck_shaped(2400);
+        let system = crate::test_models::truck_shaped(2400);
         // GPCSIM_MC_SAMPLES=1000000 for the full-size run.
         let n = std::env::var("GPCSIM_MC_SAMPLES")
             .ok()
             .and_then(|v| v.parse().ok())
             .unwrap_or(200_000);
-        let res = MonteCarlo::new(n, 1).unwrap().run(&system, None).unwrap();
+        let res = MonteCarlo::new(n, 1)
+            .unwrap()
+            .run(&problem(&system), &mut |_, _| {})
+            .unwrap();
         let per = res.wall_seconds * 1e9 / (n as f64 * 2400.0);
         println!(
             "{n} samples x 2400 steps on {} threads: {:.2} s, {per:.2} ns wall per sample-step, \

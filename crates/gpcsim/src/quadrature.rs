@@ -18,6 +18,8 @@
 //! G. H. Golub, J. H. Welsch, *Calculation of Gauss quadrature rules*, Math. Comp. 23 (1969)
 //! 221–230; W. Gautschi, *Orthogonal Polynomials: Computation and Approximation*, §3.1.1.
 
+pub mod smolyak;
+
 use crate::family::{Family, Recurrence};
 
 /// Why a rule could not be built.

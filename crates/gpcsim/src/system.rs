@@ -10,6 +10,8 @@
 //!
 //! Initial values are the same kind of sum, with no states and evaluated at $t = 0$.
 
+pub mod grouping;
+
 use crate::distribution::Distribution;
 use std::fmt;
 use std::sync::Arc;
@@ -191,33 +193,6 @@ impl Expression {
     }
 }
 
-/// Time integration scheme, fixed step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Integrator {
-    /// Forward Euler, as in the paper.
-    #[default]
-    Euler,
-    /// Classical fourth-order Runge–Kutta.
-    Rk4,
-}
-
-impl Integrator {
-    pub fn name(&self) -> &'static str {
-        match self {
-            Integrator::Euler => "euler",
-            Integrator::Rk4 => "rk4",
-        }
-    }
-    /// Right-hand-side evaluations per step.
-    pub fn stages(&self) -> usize {
-        match self {
-            Integrator::Euler => 1,
-            Integrator::Rk4 => 4,
-        }
-    }
-}
-
 /// Why a time grid was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TimeGridError {
@@ -227,8 +202,6 @@ pub enum TimeGridError {
     NonPositiveEnd { t_end: f64 },
     #[error("dt = {dt} does not give a whole number of steps to t_end = {t_end} ({ratio} steps)")]
     NotWholeSteps { dt: f64, t_end: f64, ratio: f64 },
-    #[error("record_every must be >= 1, got {record_every}")]
-    ZeroRecordEvery { record_every: usize },
 }
 
 /// A fixed time grid $t_k = k\,\Delta t$, $k = 0..n$.
@@ -236,14 +209,11 @@ pub enum TimeGridError {
 pub struct TimeGrid {
     dt: f64,
     steps: usize,
-    /// Keep every `record_every`-th step (and always the last) in outputs.
-    record_every: usize,
-    pub integrator: Integrator,
 }
 
 impl TimeGrid {
     /// A grid from `t_end` and `dt`; `t_end/dt` must be a whole number (to 1e-9 relative).
-    pub fn new(t_end: f64, dt: f64, integrator: Integrator) -> Result<Self, TimeGridError> {
+    pub fn new(t_end: f64, dt: f64) -> Result<Self, TimeGridError> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(TimeGridError::NonPositiveStep { dt });
         }
@@ -258,16 +228,7 @@ impl TimeGrid {
         Ok(Self {
             dt,
             steps: steps as usize,
-            record_every: 1,
-            integrator,
         })
-    }
-    pub fn with_record_every(mut self, record_every: usize) -> Result<Self, TimeGridError> {
-        if record_every == 0 {
-            return Err(TimeGridError::ZeroRecordEvery { record_every });
-        }
-        self.record_every = record_every;
-        Ok(self)
     }
     pub fn dt(&self) -> f64 {
         self.dt
@@ -278,22 +239,10 @@ impl TimeGrid {
     pub fn t_end(&self) -> f64 {
         self.steps as f64 * self.dt
     }
-    pub fn record_every(&self) -> usize {
-        self.record_every
-    }
     /// $t_k = k\,\Delta t$.
     #[inline]
     pub fn time(&self, k: usize) -> f64 {
         k as f64 * self.dt
-    }
-    /// Whether step index `k` (0..=steps) is recorded.
-    #[inline]
-    pub fn is_recorded(&self, k: usize) -> bool {
-        k.is_multiple_of(self.record_every) || k == self.steps
-    }
-    /// The recorded step indices.
-    pub fn recorded_steps(&self) -> Vec<usize> {
-        (0..=self.steps).filter(|&k| self.is_recorded(k)).collect()
     }
 }
 
@@ -467,5 +416,54 @@ impl System {
         for (o, e) in out.iter_mut().zip(&self.initial) {
             *o = e.eval(&self.time_functions, 0.0, 0, inputs, &[]);
         }
+    }
+}
+
+/// A [`System`] that has passed [`System::validate`]: every method takes one, so none of them
+/// validates again.
+///
+/// ```
+/// use gpcsim::system::{Problem, System, TimeGrid};
+/// let empty = System {
+///     name: "empty".into(),
+///     states: vec![],
+///     inputs: vec![],
+///     time_functions: vec![],
+///     initial: vec![],
+///     rates: vec![],
+///     grid: TimeGrid::new(1.0, 0.5).unwrap(),
+/// };
+/// assert!(Problem::new(empty).is_err()); // no states
+/// ```
+#[derive(Debug, Clone)]
+pub struct Problem(System);
+
+impl Problem {
+    /// Validates `system`.
+    pub fn new(system: System) -> Result<Self, SystemError> {
+        system.validate()?;
+        Ok(Self(system))
+    }
+    /// The validated system.
+    pub fn system(&self) -> &System {
+        &self.0
+    }
+    /// Gives the system back.
+    pub fn into_system(self) -> System {
+        self.0
+    }
+}
+
+impl std::ops::Deref for Problem {
+    type Target = System;
+    fn deref(&self) -> &System {
+        &self.0
+    }
+}
+
+impl TryFrom<System> for Problem {
+    type Error = SystemError;
+    fn try_from(system: System) -> Result<Self, SystemError> {
+        Self::new(system)
     }
 }

@@ -3,18 +3,19 @@
 
 use gpcsim::convergence::equivalent_samples;
 use gpcsim::galerkin::Galerkin;
-use gpcsim::launch::TruckParams;
 use gpcsim::montecarlo::MonteCarlo;
 use gpcsim::stats::Statistics;
-use gpcsim::system::{Integrator, System};
+use gpcsim::integrate::SolverSettings;
+use gpcsim::system::Problem;
+use gpcsim::test_models;
 
-fn truck() -> System {
-    TruckParams::default().system(Integrator::Euler).unwrap()
+fn truck() -> Problem {
+    test_models::truck()
 }
 
 /// Means and stds of the Galerkin solution of `degree` at every step.
-fn gpc_statistics(system: &System, degree: usize) -> Statistics {
-    Galerkin::new(system, degree)
+fn gpc_statistics(system: &Problem, degree: usize) -> Statistics {
+    Galerkin::new(system, degree, SolverSettings::default())
         .unwrap()
         .run()
         .unwrap()
@@ -69,7 +70,7 @@ fn monte_carlo_rmse_follows_one_over_sqrt_n() {
         for seed in seeds.clone() {
             let mc = MonteCarlo::new(n, seed)
                 .unwrap()
-                .run(&system, None)
+                .run(&system, &mut |_, _| {})
                 .unwrap();
             for s in 0..4 {
                 let (rmse, _) = mc.stats.rmse_against(&reference, s);
@@ -88,15 +89,15 @@ fn monte_carlo_rmse_follows_one_over_sqrt_n() {
 fn flop_counts_are_what_the_kernels_execute() {
     let system = truck();
     for degree in [1, 2, 4] {
-        let g = Galerkin::new(&system, degree).unwrap();
+        let g = Galerkin::new(&system, degree, SolverSettings::default()).unwrap();
         let m = g.terms() as u64;
         // flops_per_rhs runs the real kernel with an operation counter (no number typed in);
         // check it against the count derived from the plan's sizes for the Euler step.
         assert_eq!(g.flops_per_step(), g.flops_per_rhs() + 2 * 4 * m);
         assert!(g.flops_per_rhs() > 0);
     }
-    let plan = gpcsim::simulate::BatchPlan::new(&system).unwrap();
-    let mc = MonteCarlo::new(200, 1).unwrap().run(&system, None).unwrap();
-    assert_eq!(mc.flops_per_step, plan.flops_per_sample_step());
-    assert_eq!(mc.flops_total_per_step, 200 * plan.flops_per_sample_step());
+    let plan = gpcsim::simulate::BatchPlan::new(&system, SolverSettings::default());
+    let mc = MonteCarlo::new(200, 1).unwrap().run(&system, &mut |_, _| {}).unwrap();
+    assert_eq!(mc.flops_per_sample_step, plan.flops_per_sample_step());
+    assert_eq!(mc.flops_per_step, 200 * plan.flops_per_sample_step());
 }

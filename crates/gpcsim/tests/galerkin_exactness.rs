@@ -4,11 +4,13 @@
 
 use gpcsim::distribution::{Beta, Distribution, Gamma, Normal, Uniform};
 use gpcsim::galerkin::Galerkin;
-use gpcsim::launch::TruckParams;
+use gpcsim::integrate::{Integrator, SolverSettings};
+use gpcsim::system::Problem;
+use gpcsim::test_models::truck::{HandGalerkin, TruckParams};
 use gpcsim::pce::BasisEvaluator;
 use gpcsim::quadrature::TensorRule;
 use gpcsim::system::{
-    Expression, Input, Integrator, Monomial, StateInfo, System, Term, TimeFunction, TimeGrid,
+    Expression, Input, Monomial, StateInfo, System, Term, TimeFunction, TimeGrid,
 };
 use gpcsim::tolerance::PROJECTION_ROUNDING;
 
@@ -76,9 +78,9 @@ fn assert_close(a: &[f64], b: &[f64], what: &str) {
 
 #[test]
 fn truck_rhs_is_the_exact_projection() {
-    let sys = TruckParams::default().system(Integrator::Euler).unwrap();
+    let sys = Problem::new(TruckParams::default().system().unwrap()).unwrap();
     for degree in [2, 3] {
-        let g = Galerkin::new(&sys, degree).unwrap();
+        let g = Galerkin::new(&sys, degree, SolverSettings::default()).unwrap();
         let m = g.terms();
         let x = pseudo_random_state(g.state_len(), m, &[150.0, 30.0, 30.0, 1000.0]);
         let mut ws = g.workspace();
@@ -154,10 +156,11 @@ fn mixed_families_cubic_products_and_input_products_are_exact() {
                 term(1.0, None, &[], &[(0, 1)]),
             ]),
         ],
-        grid: TimeGrid::new(1.0, 0.01, Integrator::Rk4).unwrap(),
+        grid: TimeGrid::new(1.0, 0.01).unwrap(),
     };
+    let sys = Problem::new(sys).unwrap();
     for degree in [1, 2, 3] {
-        let g = Galerkin::new(&sys, degree).unwrap();
+        let g = Galerkin::new(&sys, degree, SolverSettings::new(Integrator::Rk4)).unwrap();
         assert!(g.is_exact());
         let x = pseudo_random_state(g.state_len(), g.terms(), &[1.0, 0.8]);
         let mut ws = g.workspace();
@@ -176,8 +179,8 @@ fn mixed_families_cubic_products_and_input_products_are_exact() {
 
 #[test]
 fn flop_count_matches_the_executed_operations() {
-    let sys = TruckParams::default().system(Integrator::Euler).unwrap();
-    let g = Galerkin::new(&sys, 4).unwrap();
+    let sys = Problem::new(TruckParams::default().system().unwrap()).unwrap();
+    let g = Galerkin::new(&sys, 4, SolverSettings::default()).unwrap();
     // flops_per_rhs runs the kernel with a counter; it must be positive and stable.
     let a = g.flops_per_rhs();
     let b = g.flops_per_rhs();
@@ -189,10 +192,10 @@ fn flop_count_matches_the_executed_operations() {
 #[test]
 fn compiled_truck_agrees_with_the_hand_written_one() {
     let params = TruckParams::default();
-    let sys = params.system(Integrator::Euler).unwrap();
+    let sys = Problem::new(params.system().unwrap()).unwrap();
     for degree in [1, 3, 4] {
-        let g = Galerkin::new(&sys, degree).unwrap();
-        let mut hand = gpcsim::launch::HandGalerkin::new(&params, degree).unwrap();
+        let g = Galerkin::new(&sys, degree, SolverSettings::default()).unwrap();
+        let mut hand = HandGalerkin::new(&params, degree).unwrap();
         assert_eq!(hand.terms(), g.terms());
         let x = pseudo_random_state(g.state_len(), g.terms(), &[150.0, 30.0, 30.0, 1000.0]);
         let mut ws = g.workspace();

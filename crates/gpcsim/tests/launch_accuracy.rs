@@ -4,17 +4,18 @@
 
 use gpcsim::collocation::Collocation;
 use gpcsim::galerkin::Galerkin;
-use gpcsim::launch::TruckParams;
 use gpcsim::montecarlo::MonteCarlo;
 use gpcsim::stats::Statistics;
-use gpcsim::system::{Integrator, System};
+use gpcsim::integrate::SolverSettings;
+use gpcsim::system::Problem;
+use gpcsim::test_models;
 
-fn truck() -> System {
-    TruckParams::default().system(Integrator::Euler).unwrap()
+fn truck() -> Problem {
+    test_models::truck()
 }
 
-fn galerkin_degree_4(system: &System) -> Statistics {
-    Galerkin::new(system, 4)
+fn galerkin_degree_4(system: &Problem) -> Statistics {
+    Galerkin::new(system, 4, SolverSettings::default())
         .unwrap()
         .run()
         .unwrap()
@@ -70,7 +71,7 @@ fn monte_carlo_agrees_within_four_standard_errors() {
     let g = galerkin_degree_4(&system);
     let mc = MonteCarlo::new(100_000, 11)
         .unwrap()
-        .run(&system, None)
+        .run(&system, &mut |_, _| {})
         .unwrap();
     let last = g.len() - 1;
     for r in [600, 1200, 2000, last] {

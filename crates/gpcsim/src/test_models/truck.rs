@@ -1,5 +1,7 @@
-//! The truck launch model (`shared/spec/launch-model.md`): a four-state reduced-order model of
-//! a pickup truck's propulsion system during a launch in first gear and the torque phase of the
+//! The truck launch model written out by hand: an independent oracle for the model file
+//! `models/truck-launch.toml` (the one truck that `gpcsim launch` runs; the model is described
+//! in `docs/launch-model.md`), for tests and benchmarks. A four-state reduced-order model of a
+//! pickup truck's propulsion system during a launch in first gear and the torque phase of the
 //! 1-2 upshift, with four Gaussian uncertain inputs $(c, d, u_1, \lambda_C)$.
 //!
 //! $$\begin{aligned}
@@ -18,8 +20,7 @@
 
 use crate::distribution::{Distribution, DistributionError, Normal};
 use crate::system::{
-    Expression, Input, Integrator, Monomial, StateInfo, System, Term, TimeFunction, TimeGrid,
-    TimeGridError,
+    Expression, Input, Monomial, StateInfo, System, Term, TimeFunction, TimeGrid, TimeGridError,
 };
 
 /// State names, in order.
@@ -217,7 +218,7 @@ impl TruckParams {
             Normal::new(input.mean, input.std)
                 .map_err(|source| TruckError::Input { name, source })?;
         }
-        TimeGrid::new(self.t_end, self.dt, Integrator::Euler)?;
+        TimeGrid::new(self.t_end, self.dt)?;
         Ok(())
     }
 
@@ -257,11 +258,11 @@ impl TruckParams {
         }
     }
 
-    /// The compiled system, integrated with `integrator` on the spec's grid.
-    pub fn system(&self, integrator: Integrator) -> Result<System, TruckError> {
+    /// The system on the truck's grid.
+    pub fn system(&self) -> Result<System, TruckError> {
         self.validate()?;
         let k = self.coefficients();
-        let grid = TimeGrid::new(self.t_end, self.dt, integrator)?;
+        let grid = TimeGrid::new(self.t_end, self.dt)?;
         let k_shift = self.shift_step();
         let (t_shift, r_c) = (self.t_shift, self.r_C);
         let time_functions = vec![
@@ -577,7 +578,7 @@ mod tests {
     #[test]
     fn compiled_system_matches_the_hand_written_rhs() {
         let p = TruckParams::default();
-        let sys = p.system(Integrator::Euler).unwrap();
+        let sys = p.system().unwrap();
         sys.validate().unwrap();
         let samples = [
             (
@@ -615,12 +616,7 @@ mod tests {
     fn shift_switches_at_the_spec_step() {
         let p = TruckParams::default();
         assert_eq!(p.shift_step(), 2000);
-        assert_eq!(
-            TimeGrid::new(p.t_end, p.dt, Integrator::Euler)
-                .unwrap()
-                .steps(),
-            2400
-        );
+        assert_eq!(TimeGrid::new(p.t_end, p.dt).unwrap().steps(), 2400);
     }
 
     #[test]

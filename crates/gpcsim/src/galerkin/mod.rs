@@ -1,0 +1,390 @@
+//! Intrusive stochastic Galerkin projection of a [`System`], with an offline phase (bases,
+//! sparse tensors, compiled terms: built once) and an allocation-free online phase.
+//!
+//! Every state is expanded as $x_e(t,\xi) \approx \sum_{i<M} x_{e,i}(t)\Phi_i(\xi)$ over the
+//! total-degree basis of degree $p$ of the inputs' own Askey families. Projecting the ODE onto
+//! each $\Phi_i$ gives the coefficient system
+//! $$ \dot x_{e,i} = \big\langle f_e(t, x(t,\xi), u(\xi))\, \Phi_i \big\rangle .$$
+//!
+//! **Exactness.** A right-hand side is a sum of terms $c\,g(t)\,U(\xi)\,S(x)$ with $U$ a product of
+//! inputs and $S$ a product of states. Terms are grouped by equation and by $U$:
+//! $f_e = \sum_U U\,\big(\sum_S \kappa_{e,U,S}(t)\,S\big)$. Each input is affine in its standard
+//! variable, so $U$ is a polynomial of degree $\delta_U$, represented exactly. A product of states
+//! of degree-$p$ expansions is projected onto degree $q_U = p + \delta_U$ (not $p$) before it is
+//! multiplied by $U$: a component of degree $> p + \delta_U$ times $U$ has no component of
+//! degree $\le p$, so
+//! $$ \langle U\,S\,\Phi_i\rangle = \sum_{\gamma \in B_{q_U}} \langle U\,\Phi_\gamma\,\Phi_i\rangle\,
+//!    \langle S\,\Phi_\gamma\rangle \qquad (i < M) $$
+//! is exact: it is the fourth-order tensor $\langle\Phi_i\Phi_j\Phi_k\Phi_l\rangle$ factored through
+//! third-order ones. Only the rows $\gamma$ that the multiplier $A_U[i,\gamma] = \langle U\Phi_\gamma\Phi_i\rangle$
+//! touches are computed. Products of more than two states are chained the same way, each
+//! partial product projected onto the degree its remaining factors need.
+//!
+//! **Non-polynomial terms** ($\exp$, division by an uncertain quantity, ...) are projected
+//! pseudo-spectrally at each evaluation on a tensor Gauss rule of $2p+1$ points per input (or
+//! $p+1$ where that rule would exceed [`Galerkin::PROJECTION_PREFERRED`] nodes): this is
+//! approximate (aliasing and truncation), unlike everything above.
+//!
+//! ## Reference
+//! R. G. Ghanem, P. D. Spanos, *Stochastic Finite Elements: A Spectral Approach*, 1991;
+//! D. Xiu, *Numerical Methods for Stochastic Computations*, Princeton 2010, ch. 6.
+
+mod kernels;
+mod offline;
+mod sparse;
+
+use crate::basis::{Basis, BasisError};
+use crate::family::Family;
+use crate::integrate::{Diverged, Run, SolverSettings, Stages, explicit_step};
+use crate::pce::{BasisEvaluator, PceTrajectory};
+use crate::quadrature::{QuadratureError, TensorRule};
+use crate::system::{Monomial, Problem, System};
+use crate::tensor::{TensorBuilder, TensorError};
+use offline::{ChainProduct, Group, Projection, QuadraticBlock};
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Why a Galerkin problem could not be prepared or solved.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum GalerkinError {
+    /// The basis could not be built.
+    #[error(transparent)]
+    Basis(#[from] BasisError),
+    /// A tensor could not be built (e.g. it would exceed the size limit).
+    #[error(transparent)]
+    Tensor(#[from] TensorError),
+    /// A quadrature rule could not be built.
+    #[error(transparent)]
+    Quadrature(#[from] QuadratureError),
+    /// The system has no uncertain inputs.
+    #[error("the system has no uncertain inputs: nothing to expand")]
+    NoInputs,
+    /// A coefficient became non-finite.
+    #[error(transparent)]
+    Diverged(#[from] Diverged),
+    /// The pseudo-spectral rule for non-polynomial terms would be too large.
+    #[error(
+        "non-polynomial terms need a {points}-point projection rule per evaluation (limit {limit}); use collocation"
+    )]
+    ProjectionRuleTooLarge {
+        /// Nodes the rule would have.
+        points: u128,
+        /// The largest rule allowed.
+        limit: usize,
+    },
+    /// A caller's buffer has the wrong length.
+    #[error("buffer {what} has length {got}, expected {expected}")]
+    BufferLength {
+        /// Which buffer.
+        what: &'static str,
+        /// Its length.
+        got: usize,
+        /// The length needed.
+        expected: usize,
+    },
+    /// The prediction would run past the grid.
+    #[error("start step {start} plus horizon {horizon} is past the last step {last}")]
+    HorizonPastEnd {
+        /// First step.
+        start: usize,
+        /// Steps asked for.
+        horizon: usize,
+        /// The grid's last step.
+        last: usize,
+    },
+}
+
+/// Counts floating-point operations as the kernel executes them (zero-cost when `()`).
+pub trait FlopCounter {
+    /// Adds `flops` operations to the count.
+    fn add(&mut self, flops: u64);
+}
+impl FlopCounter for () {
+    #[inline(always)]
+    fn add(&mut self, _: u64) {}
+}
+impl FlopCounter for u64 {
+    #[inline(always)]
+    fn add(&mut self, flops: u64) {
+        *self += flops;
+    }
+}
+
+/// Sizes reported after the offline phase.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TensorReport {
+    /// What the tensor is, e.g. `<Phi_i Phi_j Phi_k>, i<=5, j,k<=4 (state products)`.
+    pub name: String,
+    /// Its nonzeros that the online phase reads.
+    pub nonzeros: usize,
+}
+
+/// The offline phase: everything needed to step the coefficient ODE.
+#[derive(Debug, Clone)]
+pub struct Galerkin {
+    system: System,
+    settings: SolverSettings,
+    degree: usize,
+    basis: Arc<Basis>,
+    families: Vec<Family>,
+    states: usize,
+    m: usize,
+    /// Product slots: length of each dense product buffer.
+    product_lens: Vec<usize>,
+    quadratic: Option<QuadraticBlock>,
+    chains: Vec<ChainProduct>,
+    groups: Vec<Group>,
+    projection: Option<Projection>,
+    initial: Vec<f64>,
+    tensors: Vec<TensorReport>,
+    offline_seconds: f64,
+}
+
+/// Preallocated buffers for the online phase.
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    stages: Stages<f64>,
+    eval: Evaluation,
+}
+
+/// The buffers of one right-hand-side evaluation.
+#[derive(Debug, Clone)]
+struct Evaluation {
+    products: Vec<Vec<f64>>,
+    interleaved: Vec<f64>,
+    inner: Vec<f64>,
+    time_values: Vec<f64>,
+    node_states: Vec<f64>,
+    node_inputs: Vec<f64>,
+}
+
+impl Galerkin {
+    /// Refuse non-polynomial projection rules larger than this many nodes.
+    pub const PROJECTION_LIMIT: usize = 200_000;
+    /// Use the finer 2p+1-point projection rule while it has at most this many nodes.
+    pub const PROJECTION_PREFERRED: usize = 10_000;
+    /// Refuse any offline tensor estimated above this size
+    /// before it is built (building takes about twice that for a moment).
+    pub const TENSOR_BYTE_LIMIT: u64 = 2 << 30;
+
+    /// The problem's system.
+    pub fn system(&self) -> &System {
+        &self.system
+    }
+    /// The integration settings.
+    pub fn settings(&self) -> &SolverSettings {
+        &self.settings
+    }
+    /// Total degree `p` of the basis.
+    pub fn degree(&self) -> usize {
+        self.degree
+    }
+    /// The total-degree basis.
+    pub fn basis(&self) -> &Arc<Basis> {
+        &self.basis
+    }
+    /// The family of each input's standard variable.
+    pub fn families(&self) -> &[Family] {
+        &self.families
+    }
+    /// Basis size `M`.
+    pub fn terms(&self) -> usize {
+        self.m
+    }
+    /// Length of a full coefficient state: states × M.
+    pub fn state_len(&self) -> usize {
+        self.states * self.m
+    }
+    /// Whether every term was projected exactly (no non-polynomial terms).
+    pub fn is_exact(&self) -> bool {
+        self.projection.is_none()
+    }
+    /// The tensors built in the offline phase and their nonzeros.
+    pub fn tensors(&self) -> &[TensorReport] {
+        &self.tensors
+    }
+    /// Wall time of the offline phase.
+    pub fn offline_seconds(&self) -> f64 {
+        self.offline_seconds
+    }
+    /// Initial coefficients (states × M).
+    pub fn initial(&self) -> &[f64] {
+        &self.initial
+    }
+
+    /// Buffers for the online phase; create once and reuse.
+    pub fn workspace(&self) -> Workspace {
+        let max_inner = self.groups.iter().map(|g| g.inner_len).max().unwrap_or(0);
+        let (node_states, node_inputs) = match &self.projection {
+            Some(p) => (vec![0.0; self.states], vec![0.0; p.rule.dims]),
+            None => (Vec::new(), Vec::new()),
+        };
+        Workspace {
+            stages: Stages::new(self.settings.integrator.tableau(), self.state_len()),
+            eval: Evaluation {
+                products: self.product_lens.iter().map(|&l| vec![0.0; l]).collect(),
+                interleaved: vec![
+                    0.0;
+                    self.quadratic
+                        .as_ref()
+                        .map_or(0, |b| b.involved.len() * self.m)
+                ],
+                inner: vec![0.0; max_inner.max(self.m)],
+                time_values: vec![0.0; self.system.time_functions.len()],
+                node_states,
+                node_inputs,
+            },
+        }
+    }
+
+    /// Floating-point operations of one right-hand-side evaluation, counted by running the
+    /// kernel with an operation counter.
+    pub fn flops_per_rhs(&self) -> u64 {
+        let mut count = 0u64;
+        let x = vec![0.0; self.state_len()];
+        let mut dx = vec![0.0; self.state_len()];
+        let mut ws = self.workspace();
+        self.rhs_counted(0.0, 0, &x, &mut ws.eval, &mut dx, &mut count);
+        count
+    }
+
+    /// Floating-point operations of one time step of the configured integrator: its stages'
+    /// right-hand sides plus its update of the `states × M` coefficients
+    /// ([`ButcherTableau::flops_per_step`](crate::integrate::ButcherTableau::flops_per_step)).
+    pub fn flops_per_step(&self) -> u64 {
+        self.settings
+            .integrator
+            .tableau()
+            .flops_per_step(self.flops_per_rhs(), self.state_len() as u64)
+    }
+
+    /// `dx = F(t, x)`, the coefficient system's right-hand side (allocation-free).
+    pub fn rhs(&self, t: f64, step: usize, x: &[f64], ws: &mut Workspace, dx: &mut [f64]) {
+        self.rhs_counted(t, step, x, &mut ws.eval, dx, &mut ());
+    }
+
+    /// Advances `x` (states × M) by one step from step index `k`; an error if a coefficient
+    /// became non-finite.
+    pub fn step(&self, k: usize, x: &mut [f64], ws: &mut Workspace) -> Result<(), GalerkinError> {
+        let grid = &self.system.grid;
+        let Workspace { stages, eval } = ws;
+        let diverged = explicit_step(
+            self.settings.integrator.tableau(),
+            grid.time(k),
+            grid.dt(),
+            x,
+            stages,
+            |_, t, y, out| self.rhs_counted(t, k, y, eval, out, &mut ()),
+        );
+        if diverged {
+            return self.check_finite(k + 1, x);
+        }
+        Ok(())
+    }
+
+    /// Checks every coefficient for NaN/inf after step `k`.
+    fn check_finite(&self, k: usize, x: &[f64]) -> Result<(), GalerkinError> {
+        if let Some(pos) = x.iter().position(|v| !v.is_finite()) {
+            let s = pos / self.m;
+            return Err(Diverged {
+                step: k,
+                time: self.system.grid.time(k),
+                state: self.system.states[s].name.clone(),
+                run: Run::GalerkinCoefficients,
+            }
+            .into());
+        }
+        Ok(())
+    }
+
+    /// The online phase: from coefficients `x` at step `start`, advance `horizon` steps in place,
+    /// writing the coefficients after each step into `trajectory` (horizon × states × M) when
+    /// given. Allocates nothing.
+    pub fn predict(
+        &self,
+        start: usize,
+        horizon: usize,
+        x: &mut [f64],
+        ws: &mut Workspace,
+        mut trajectory: Option<&mut [f64]>,
+    ) -> Result<(), GalerkinError> {
+        let len = self.state_len();
+        if x.len() != len {
+            return Err(GalerkinError::BufferLength {
+                what: "state",
+                got: x.len(),
+                expected: len,
+            });
+        }
+        if let Some(tr) = trajectory.as_deref()
+            && tr.len() != horizon * len
+        {
+            return Err(GalerkinError::BufferLength {
+                what: "trajectory",
+                got: tr.len(),
+                expected: horizon * len,
+            });
+        }
+        let last = self.system.grid.steps();
+        if start + horizon > last {
+            return Err(GalerkinError::HorizonPastEnd {
+                start,
+                horizon,
+                last,
+            });
+        }
+        for h in 0..horizon {
+            self.step(start + h, x, ws)?;
+            if let Some(tr) = trajectory.as_deref_mut() {
+                tr[h * len..(h + 1) * len].copy_from_slice(x);
+            }
+        }
+        Ok(())
+    }
+
+    /// Sets `x` to a deterministic state (mean only) — e.g. a measured state without uncertainty.
+    pub fn set_deterministic(&self, values: &[f64], x: &mut [f64]) {
+        x.fill(0.0);
+        for (s, v) in values.iter().enumerate().take(self.states) {
+            x[s * self.m] = *v;
+        }
+    }
+
+    /// The whole simulation from the initial values, recording the steps the settings record.
+    pub fn run(&self) -> Result<GalerkinRun, GalerkinError> {
+        let grid = self.system.grid;
+        let steps = grid.steps();
+        let mut ws = self.workspace();
+        let mut x = self.initial.clone();
+        self.check_finite(0, &x)?;
+        let mut trajectory = PceTrajectory::with_capacity(
+            self.basis.clone(),
+            self.families.clone(),
+            self.states,
+            self.settings.recorded_len(steps),
+        );
+        trajectory.push(0.0, &x);
+        let started = Instant::now();
+        for k in 0..steps {
+            self.step(k, &mut x, &mut ws)?;
+            if self.settings.is_recorded(k + 1, steps) {
+                trajectory.push(grid.time(k + 1), &x);
+            }
+        }
+        Ok(GalerkinRun {
+            trajectory,
+            online_seconds: started.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+/// Result of [`Galerkin::run`].
+#[derive(Debug, Clone)]
+pub struct GalerkinRun {
+    /// The coefficients of every state at every recorded step.
+    pub trajectory: PceTrajectory,
+    /// Wall time of the time loop.
+    pub online_seconds: f64,
+}

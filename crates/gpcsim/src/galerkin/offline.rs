@@ -1,0 +1,517 @@
+//! The offline phase: bases, exact input PCEs, the sparse tensors restricted to the rows that
+//! are read, and the compiled groups of terms (see the [module docs](super)).
+
+use super::sparse::SparseRows;
+use super::*;
+use crate::system::grouping::{GroupedTerms, KappaPart};
+
+/// Where a state monomial's expansion lives during an evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Source {
+    /// The constant 1: the unit vector `e₀`.
+    One,
+    /// A state's own coefficients (degree `p`).
+    State(usize),
+    /// A computed product, slot in the workspace.
+    Product(usize),
+}
+
+/// One state monomial of a group: where its expansion is, and the parts of its `κ(t)`.
+#[derive(Debug, Clone)]
+pub(super) struct Member {
+    pub(super) source: Source,
+    pub(super) kappa: Vec<KappaPart>,
+}
+
+/// Terms of one equation sharing one input monomial `U`.
+#[derive(Debug, Clone)]
+pub(super) struct Group {
+    pub(super) equation: usize,
+    /// The multiplier `A_U[i, γ]`, rows over `B_p`, columns over `B_q`; `None` when `U = 1`.
+    pub(super) multiplier: Option<SparseRows<u32>>,
+    /// Length of the inner sum (size of `B_{q_U}`).
+    pub(super) inner_len: usize,
+    pub(super) members: Vec<Member>,
+}
+
+/// All products of two states, fused into one pass over a symmetric third-order tensor.
+#[derive(Debug, Clone)]
+pub(super) struct QuadraticBlock {
+    /// Diagonal entries `(j, j)` of the rows read, stored as offsets `j * involved.len()` into
+    /// the interleaved coefficients.
+    pub(super) diag: SparseRows<u32>,
+    /// Strictly upper entries `(j < k)` of the same rows, each standing for `(j,k)` and `(k,j)`,
+    /// as offsets like `diag`.
+    pub(super) off: SparseRows<(u32, u32)>,
+    /// States that appear in some product; their coefficients are interleaved per step as
+    /// `X[j*involved.len() + a]` so that one entry's operands share cache lines.
+    pub(super) involved: Vec<usize>,
+    /// (product slot, offset of state a, offset of state b) into an interleaved row; squares
+    /// (a == b) and cross products are kept apart for their kernels.
+    pub(super) squares: Vec<(usize, usize, usize)>,
+    pub(super) crosses: Vec<(usize, usize, usize)>,
+}
+
+/// A product `left * state` for monomials of degree >= 3.
+#[derive(Debug, Clone)]
+pub(super) struct ChainProduct {
+    pub(super) slot: usize,
+    pub(super) left: usize,
+    pub(super) state: usize,
+    /// `⟨Φ_i Φ_j Φ_k⟩` on the rows `i` read, entries `(j, k)`.
+    pub(super) entries: SparseRows<(u32, u32)>,
+}
+
+/// Pseudo-spectral projection of non-polynomial terms.
+#[derive(Debug, Clone)]
+pub(super) struct Projection {
+    pub(super) rule: TensorRule,
+    /// `Φ_i(ξ_q)`, node-major.
+    pub(super) phi: Vec<f64>,
+    /// Input values at each node, node-major.
+    pub(super) inputs: Vec<f64>,
+}
+
+impl Galerkin {
+    /// The offline phase for degree `degree`, integrating with `settings`.
+    pub fn new(
+        problem: &Problem,
+        degree: usize,
+        settings: SolverSettings,
+    ) -> Result<Self, GalerkinError> {
+        let started = Instant::now();
+        let system = problem.system();
+        let n = system.inputs.len();
+        if n == 0 {
+            return Err(GalerkinError::NoInputs);
+        }
+        let families: Vec<Family> = system
+            .inputs
+            .iter()
+            .map(|i| i.distribution.family())
+            .collect();
+        let basis = Arc::new(Basis::total_degree(n, degree)?);
+        let m = basis.len();
+        let states = system.states.len();
+        let mut bases: BTreeMap<usize, Basis> = BTreeMap::new();
+        let mut basis_of = |q: usize| -> Result<Basis, GalerkinError> {
+            if let Some(b) = bases.get(&q) {
+                return Ok(b.clone());
+            }
+            let b = Basis::total_degree(n, q)?;
+            bases.insert(q, b.clone());
+            Ok(b)
+        };
+        let mut tensors = Vec::new();
+
+        // Input monomials as exact PCEs.
+        let mut input_pces: BTreeMap<Monomial, (usize, Vec<f64>)> = BTreeMap::new();
+        let mut ensure_input = |u: &Monomial,
+                                input_pces: &mut BTreeMap<Monomial, (usize, Vec<f64>)>|
+         -> Result<(), GalerkinError> {
+            if input_pces.contains_key(u) {
+                return Ok(());
+            }
+            let pce = input_monomial_pce(system, &families, u, &mut basis_of)?;
+            input_pces.insert(u.clone(), pce);
+            Ok(())
+        };
+
+        // The shared grouping, keyed for this phase: equation -> input monomial -> state
+        // monomial -> kappa parts (groups in input-monomial order).
+        type Grouped = BTreeMap<(usize, Monomial), BTreeMap<Monomial, Vec<KappaPart>>>;
+        let mut grouped: Grouped = BTreeMap::new();
+        for (e, groups) in GroupedTerms::new(system).equations.into_iter().enumerate() {
+            for g in groups {
+                ensure_input(&g.inputs, &mut input_pces)?;
+                let members = g.members.into_iter().map(|m| (m.states, m.parts)).collect();
+                grouped.insert((e, g.inputs), members);
+            }
+        }
+
+        // Rows each state monomial must provide: union over the groups that use it.
+        let mut needed: BTreeMap<Monomial, (usize, BTreeSet<u32>)> = BTreeMap::new();
+        let mut multipliers: BTreeMap<(usize, Monomial), (Option<SparseRows<u32>>, usize)> =
+            BTreeMap::new();
+        for ((e, u), members) in &grouped {
+            let max_state_degree = members
+                .keys()
+                .map(|s| s.degree() as usize)
+                .max()
+                .unwrap_or(0);
+            let delta = u.degree() as usize;
+            let q = (degree + delta).min(degree * max_state_degree.max(1));
+            let (multiplier, inner_len, cols) = if u.is_one() {
+                (None, m, (0..m as u32).collect::<BTreeSet<u32>>())
+            } else {
+                let (du, w) = &input_pces[u];
+                let bq = basis_of(q)?;
+                let bu = basis_of(*du)?;
+                let csr = multiplier_matrix(&families, &basis, &bu, &bq, w)?;
+                tensors.push(TensorReport {
+                    name: format!("<Phi_i Phi_j Phi_k>, i<={degree}, j<={du}, k<={q} (multiplier of equation {e})"),
+                    nonzeros: csr.nnz(),
+                });
+                let cols: BTreeSet<u32> = csr.index.iter().copied().collect();
+                (Some(csr), bq.len(), cols)
+            };
+            for s in members.keys() {
+                if s.degree() >= 2 {
+                    let entry = needed.entry(s.clone()).or_insert((0, BTreeSet::new()));
+                    entry.0 = entry.0.max(q);
+                    entry.1.extend(cols.iter().copied());
+                }
+            }
+            multipliers.insert((*e, u.clone()), (multiplier, inner_len));
+        }
+
+        // Chains: monomials of degree >= 3 are (monomial without its last factor) * last state.
+        // Process by decreasing degree so that needs propagate to sub-monomials.
+        let mut product_slots: BTreeMap<Monomial, usize> = BTreeMap::new();
+        let mut product_lens: Vec<usize> = Vec::new();
+        let mut chains: Vec<ChainProduct> = Vec::new();
+        let mut chain_lefts: Vec<Monomial> = Vec::new();
+        while let Some((mono, _)) = needed
+            .iter()
+            .filter(|(k, _)| k.degree() >= 3 && !product_slots.contains_key(*k))
+            .max_by_key(|(k, _)| k.degree())
+            .map(|(k, v)| (k.clone(), v.clone()))
+        {
+            let (q_out, rows) = needed[&mono].clone();
+            let factors = mono.factors();
+            let last = *factors.last().expect("degree >= 3");
+            let left = Monomial::from_powers(factors[..factors.len() - 1].iter().map(|&v| (v, 1)));
+            let q_left = (q_out + degree).min(degree * left.degree() as usize);
+            let b_out = basis_of(q_out)?;
+            let b_left = basis_of(q_left)?;
+            let t = TensorBuilder::new(&families, &[&b_out, &b_left, &basis])?
+                .build_with_limit(Self::TENSOR_BYTE_LIMIT)?;
+            tensors.push(TensorReport {
+                name: format!(
+                    "<Phi_i Phi_j Phi_k>, i<={q_out}, j<={q_left}, k<={degree} (chained product)"
+                ),
+                nonzeros: t.nnz(),
+            });
+            let mut entries = SparseRows::new();
+            let mut left_rows = BTreeSet::new();
+            for &r in &rows {
+                for (idx, v) in t.row(r as usize) {
+                    entries.push_entry((idx[0], idx[1]), v);
+                    left_rows.insert(idx[0]);
+                }
+                entries.end_row(r);
+            }
+            let slot = product_lens.len();
+            product_lens.push(b_out.len());
+            product_slots.insert(mono.clone(), slot);
+            let entry = needed.entry(left.clone()).or_insert((0, BTreeSet::new()));
+            entry.0 = entry.0.max(q_left);
+            entry.1.extend(left_rows);
+            chains.push(ChainProduct {
+                slot,
+                left: usize::MAX, // resolved once every product has a slot
+                state: last,
+                entries,
+            });
+            chain_lefts.push(left);
+        }
+
+        // Quadratic monomials: one fused block.
+        let quad: Vec<(Monomial, usize, BTreeSet<u32>)> = needed
+            .iter()
+            .filter(|(k, _)| k.degree() == 2)
+            .map(|(k, (q, rows))| (k.clone(), *q, rows.clone()))
+            .collect();
+        let quadratic = if quad.is_empty() {
+            None
+        } else {
+            let q_max = quad.iter().map(|x| x.1).max().unwrap_or(degree);
+            let rows: BTreeSet<u32> = quad.iter().flat_map(|x| x.2.iter().copied()).collect();
+            let b_out = basis_of(q_max)?;
+            let t = TensorBuilder::new(&families, &[&b_out, &basis, &basis])?
+                .build_with_limit(Self::TENSOR_BYTE_LIMIT)?;
+            let mut block = QuadraticBlock {
+                diag: SparseRows::new(),
+                off: SparseRows::new(),
+                involved: Vec::new(),
+                squares: Vec::new(),
+                crosses: Vec::new(),
+            };
+            let mut used = 0usize;
+            for &r in &rows {
+                for (idx, v) in t.row(r as usize) {
+                    let (j, k) = (idx[0], idx[1]);
+                    used += 1;
+                    if j == k {
+                        block.diag.push_entry(j, v);
+                    } else if j < k {
+                        block.off.push_entry((j, k), v);
+                    }
+                }
+                block.diag.end_row(r);
+                block.off.end_row(r);
+            }
+            tensors.push(TensorReport {
+                name: format!(
+                    "<Phi_i Phi_j Phi_k>, i<={q_max} ({} rows used), j,k<={degree} (state products)",
+                    rows.len()
+                ),
+                nonzeros: used,
+            });
+            // Squared states first, in order, so that square p reads lane p of an interleaved row.
+            for (mono, _, _) in &quad {
+                let f = mono.factors();
+                if f[0] == f[1] && !block.involved.contains(&f[0]) {
+                    block.involved.push(f[0]);
+                }
+            }
+            for (mono, _, _) in &quad {
+                let f = mono.factors();
+                for &v in &f {
+                    if !block.involved.contains(&v) {
+                        block.involved.push(v);
+                    }
+                }
+            }
+            for (mono, _, _) in &quad {
+                let f = mono.factors();
+                let slot = product_lens.len();
+                product_lens.push(b_out.len());
+                product_slots.insert(mono.clone(), slot);
+                let local = |state: usize| {
+                    block
+                        .involved
+                        .iter()
+                        .position(|&v| v == state)
+                        .expect("every factor is involved")
+                };
+                let (a, b) = (local(f[0]), local(f[1]));
+                if a == b {
+                    block.squares.push((slot, a, b));
+                } else {
+                    block.crosses.push((slot, a, b));
+                }
+            }
+            // Square p of the block is the square of local state p.
+            block.squares.sort_by_key(|&(_, a, _)| a);
+            // Entries address the interleaved coefficients X[j*ns + a]: store j*ns.
+            let ns = block.involved.len() as u32;
+            assert!(
+                (m as u64) * (ns as u64) < u32::MAX as u64,
+                "interleaved offsets fit u32"
+            );
+            for j in &mut block.diag.index {
+                *j *= ns;
+            }
+            for (j, k) in &mut block.off.index {
+                *j *= ns;
+                *k *= ns;
+            }
+            Some(block)
+        };
+        // Resolve chain left operands (all are products of degree >= 2 by now).
+        for (chain, left) in chains.iter_mut().zip(&chain_lefts) {
+            chain.left = product_slots[left];
+        }
+        // Chains are evaluated in increasing degree order.
+        chains.reverse();
+
+        let source_of = |s: &Monomial| -> Source {
+            match s.degree() {
+                0 => Source::One,
+                1 => Source::State(s.powers()[0].0),
+                _ => Source::Product(product_slots[s]),
+            }
+        };
+        let mut groups = Vec::new();
+        for ((e, u), members) in grouped {
+            let (multiplier, inner_len) = multipliers
+                .remove(&(e, u.clone()))
+                .expect("multiplier built for every group");
+            let members: Vec<Member> = members
+                .into_iter()
+                .map(|(s, kappa)| Member {
+                    source: source_of(&s),
+                    kappa,
+                })
+                .collect();
+            groups.push(Group {
+                equation: e,
+                multiplier,
+                inner_len,
+                members,
+            });
+        }
+
+        let projection = if system.is_polynomial() {
+            None
+        } else {
+            Some(projection_rule(system, &families, &basis, degree)?)
+        };
+        let mut me = Self {
+            system: system.clone(),
+            settings,
+            degree,
+            basis,
+            families,
+            states,
+            m,
+            product_lens,
+            quadratic,
+            chains,
+            groups,
+            projection,
+            initial: Vec::new(),
+            tensors,
+            offline_seconds: 0.0,
+        };
+        me.initial = me.initial_coefficients(&input_pces)?;
+        me.offline_seconds = started.elapsed().as_secs_f64();
+        Ok(me)
+    }
+
+    fn initial_coefficients(
+        &self,
+        input_pces: &BTreeMap<Monomial, (usize, Vec<f64>)>,
+    ) -> Result<Vec<f64>, GalerkinError> {
+        let m = self.m;
+        let mut x0 = vec![0.0; self.states * m];
+        let mut extra = BTreeMap::new();
+        for (s, e) in self.system.initial.iter().enumerate() {
+            for term in &e.terms {
+                let pce = match input_pces.get(&term.inputs) {
+                    Some(p) => p.clone(),
+                    None => {
+                        if !extra.contains_key(&term.inputs) {
+                            let mut basis_of = |q: usize| {
+                                Basis::total_degree(self.families.len(), q)
+                                    .map_err(GalerkinError::from)
+                            };
+                            let p = input_monomial_pce(
+                                &self.system,
+                                &self.families,
+                                &term.inputs,
+                                &mut basis_of,
+                            )?;
+                            extra.insert(term.inputs.clone(), p);
+                        }
+                        extra[&term.inputs].clone()
+                    }
+                };
+                let g = term
+                    .time_function
+                    .map_or(1.0, |f| self.system.time_functions[f].eval(0.0, 0));
+                for (i, w) in pce.1.iter().take(m).enumerate() {
+                    x0[s * m + i] += term.coefficient * g * w;
+                }
+            }
+            if !e.nonpolynomial.is_empty() {
+                let p = self
+                    .projection
+                    .as_ref()
+                    .expect("projection rule exists for non-polynomial systems");
+                let dims = self.families.len();
+                for q in 0..p.rule.len() {
+                    let u = &p.inputs[q * dims..(q + 1) * dims];
+                    let v: f64 = e.nonpolynomial.iter().map(|h| h.eval(0.0, 0, u, &[])).sum();
+                    let w = p.rule.weights[q] * v;
+                    for i in 0..m {
+                        x0[s * m + i] += w * p.phi[q * m + i];
+                    }
+                }
+            }
+        }
+        Ok(x0)
+    }
+
+}
+
+/// Exact PCE of an input monomial $\prod_j u_j^{a_j}$ over the basis of its degree.
+fn input_monomial_pce(
+    system: &System,
+    families: &[Family],
+    u: &Monomial,
+    basis_of: &mut impl FnMut(usize) -> Result<Basis, GalerkinError>,
+) -> Result<(usize, Vec<f64>), GalerkinError> {
+    let n = families.len();
+    let mut degree = 0usize;
+    let mut coefficients = vec![1.0];
+    let b1 = basis_of(1)?;
+    for j in u.factors() {
+        let (shift, scale) = system.inputs[j].distribution.affine_map();
+        let (c0, c1) = families[j].xi_coefficients();
+        let mut linear = vec![0.0; n + 1];
+        linear[0] = shift + scale * c0;
+        linear[1 + j] = scale * c1;
+        let b_in = basis_of(degree)?;
+        let b_out = basis_of(degree + 1)?;
+        let t = TensorBuilder::new(families, &[&b_out, &b_in, &b1])?.build();
+        let mut next = vec![0.0; b_out.len()];
+        t.contract3_into(&coefficients, &linear, &mut next);
+        coefficients = next;
+        degree += 1;
+    }
+    Ok((degree, coefficients))
+}
+
+/// $A[i,\gamma] = \sum_j w_j \langle \Phi_i \Phi_j \Phi_\gamma\rangle$, rows over $B_p$, columns over $B_q$.
+fn multiplier_matrix(
+    families: &[Family],
+    bp: &Basis,
+    bu: &Basis,
+    bq: &Basis,
+    w: &[f64],
+) -> Result<SparseRows<u32>, GalerkinError> {
+    let t = TensorBuilder::new(families, &[bp, bu, bq])?
+        .build_with_limit(Galerkin::TENSOR_BYTE_LIMIT)?;
+    let mut out = SparseRows::new();
+    for i in 0..bp.len() {
+        let mut row: BTreeMap<u32, f64> = BTreeMap::new();
+        for (idx, v) in t.row(i) {
+            let wj = w[idx[0] as usize];
+            // An exactly zero coefficient of U (e.g. a zero mean) contributes exactly nothing.
+            if wj != 0.0 {
+                *row.entry(idx[1]).or_insert(0.0) += wj * v;
+            }
+        }
+        out.push_row(i as u32, row);
+    }
+    Ok(out)
+}
+
+fn projection_rule(
+    system: &System,
+    families: &[Family],
+    basis: &Basis,
+    degree: usize,
+) -> Result<Projection, GalerkinError> {
+    // 2p+1 points per input integrate h * Phi_i exactly when h is a polynomial of degree 3p+1,
+    // which keeps aliasing small; p+1 (exact to degree p+1 for h) when that rule is too large.
+    let dims = families.len() as u32;
+    let per_dim = if (2 * degree as u128 + 1).pow(dims) <= Galerkin::PROJECTION_PREFERRED as u128 {
+        2 * degree + 1
+    } else {
+        degree + 1
+    };
+    let points: u128 = (per_dim as u128).pow(dims);
+    if points > Galerkin::PROJECTION_LIMIT as u128 {
+        return Err(GalerkinError::ProjectionRuleTooLarge {
+            points,
+            limit: Galerkin::PROJECTION_LIMIT,
+        });
+    }
+    let rule = TensorRule::isotropic(families, per_dim)?;
+    let m = basis.len();
+    let evaluator = BasisEvaluator::new(basis, families);
+    let mut scratch = evaluator.scratch();
+    let mut phi = vec![0.0; rule.len() * m];
+    let mut inputs = vec![0.0; rule.len() * families.len()];
+    for q in 0..rule.len() {
+        let xi = rule.node(q);
+        evaluator.eval_into(xi, &mut scratch, &mut phi[q * m..(q + 1) * m]);
+        for (j, input) in system.inputs.iter().enumerate() {
+            inputs[q * families.len() + j] = input.distribution.from_standard(xi[j]);
+        }
+    }
+    Ok(Projection { rule, phi, inputs })
+}

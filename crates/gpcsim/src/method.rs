@@ -1,0 +1,414 @@
+//! One interface for every UQ method: a [`Method`] takes a validated [`Problem`] and a progress
+//! callback and returns a [`Solution`].
+//!
+//! A solution holds the statistics trajectory (mean and standard deviation of every state at
+//! every recorded step), the PCE trajectory where the method has one, its [`Cost`], what is
+//! exact and what is approximate about it ([`Exactness`]) and an [`ErrorEstimate`] where the
+//! method has one (Monte Carlo: the standard errors of its mean and standard deviation). It
+//! serialises (serde) to the summary a report needs; the trajectories themselves are written as
+//! tables.
+//!
+//! The methods are thin layers over the engines: [`StochasticGalerkin`] over
+//! [`Galerkin`] (which stays the on-board offline/online object),
+//! [`Collocation`] and [`MonteCarlo`].
+//!
+//! ```
+//! use gpcsim::method::{Method, StochasticGalerkin};
+//! use gpcsim::test_models;
+//!
+//! // dy/dt = -k y, y(0) = 1, k ~ U(0, 1): E[y(1)] = 1 - 1/e in the limit dt -> 0.
+//! let problem = test_models::decay_uniform();
+//! let solution = StochasticGalerkin::new(4).solve(&problem, &mut |_| {}).unwrap();
+//! let last = solution.statistics.len() - 1;
+//! let mean = solution.statistics.mean(last, 0);
+//! assert!((mean - (1.0 - (-1.0f64).exp())).abs() < 1e-3, "{mean}");
+//! assert!(solution.exactness.exact);
+//! ```
+
+use crate::collocation::{Collocation, CollocationError, Grid};
+use crate::galerkin::{Galerkin, GalerkinError, TensorReport};
+use crate::integrate::{Diverged, SolverSettings};
+use crate::montecarlo::{MonteCarlo, MonteCarloError, Sampling};
+use crate::pce::PceTrajectory;
+use crate::stats::Statistics;
+use crate::system::Problem;
+use serde::ser::SerializeStruct;
+
+/// How far a long computation has come.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Progress {
+    /// Units done (samples, nodes or steps).
+    pub done: u64,
+    /// Units in all.
+    pub total: u64,
+}
+
+/// A UQ method: from a validated problem to a [`Solution`].
+pub trait Method {
+    /// Solves `problem`, calling `progress` from the calling thread as work completes.
+    fn solve(
+        &self,
+        problem: &Problem,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<Solution, MethodError>;
+}
+
+/// Why a method failed: the engine's own error. Every divergence is one [`Diverged`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum MethodError {
+    /// Stochastic Galerkin.
+    #[error(transparent)]
+    Galerkin(#[from] GalerkinError),
+    /// Collocation.
+    #[error(transparent)]
+    Collocation(#[from] CollocationError),
+    /// Monte Carlo.
+    #[error(transparent)]
+    MonteCarlo(#[from] MonteCarloError),
+}
+
+impl MethodError {
+    /// The divergence, when the failure was one.
+    pub fn diverged(&self) -> Option<&Diverged> {
+        match self {
+            MethodError::Galerkin(GalerkinError::Diverged(d))
+            | MethodError::Collocation(CollocationError::Diverged(d))
+            | MethodError::MonteCarlo(MonteCarloError::Diverged(d)) => Some(d),
+            _ => None,
+        }
+    }
+}
+
+/// What a run cost. FLOPs count the adds and multiplies the kernels execute (each kernel counts
+/// its own).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Cost {
+    /// Preparation before the time loop (Galerkin's bases and tensors; 0 where there is none).
+    pub offline_seconds: f64,
+    /// The rest of the run: the time loop, and for sampling methods all simulations and
+    /// reductions.
+    pub online_seconds: f64,
+    /// Floating-point operations of one time step of the whole method: the coefficient system
+    /// (Galerkin), all nodes (collocation) or all samples (Monte Carlo).
+    pub flops_per_step: u64,
+    /// Per node or per sample and time step, for the sampling methods.
+    pub flops_per_sample_step: Option<u64>,
+    /// Deterministic model runs: the nodes or samples simulated (0 for Galerkin, which solves
+    /// one coupled coefficient system instead).
+    pub model_evaluations: u64,
+}
+
+impl Cost {
+    /// Offline plus online seconds.
+    pub fn total_seconds(&self) -> f64 {
+        self.offline_seconds + self.online_seconds
+    }
+}
+
+/// What is exact about a solution and what is approximate.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct Exactness {
+    /// Whether every step between the truncated expansion and the numbers is exact: Galerkin
+    /// with only polynomial terms, collocation with a rule exact for the projection of a
+    /// degree-`p` polynomial output. Always false for Monte Carlo, whose error is statistical.
+    pub exact: bool,
+    /// One line per approximation, empty when exact.
+    pub approximations: Vec<String>,
+}
+
+impl Exactness {
+    fn exact() -> Self {
+        Self {
+            exact: true,
+            approximations: Vec::new(),
+        }
+    }
+    fn approximate(reasons: Vec<String>) -> Self {
+        Self {
+            exact: reasons.is_empty(),
+            approximations: reasons,
+        }
+    }
+}
+
+/// An estimate of the error of the statistics, per state.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ErrorEstimate {
+    /// How it was estimated, e.g. `standard error`.
+    pub estimator: String,
+    /// Per state: the largest estimated error of the mean over the recorded steps.
+    pub mean_max: Vec<f64>,
+    /// Per state: the estimated error of the mean at the last step.
+    pub mean_at_end: Vec<f64>,
+    /// Per state: the largest estimated error of the standard deviation over the steps.
+    pub std_max: Vec<f64>,
+    /// Per state: the estimated error of the standard deviation at the last step.
+    pub std_at_end: Vec<f64>,
+}
+
+/// The method and its settings, as a report shows them.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(tag = "name", rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum MethodInfo {
+    /// Intrusive stochastic Galerkin.
+    Galerkin {
+        /// Total degree.
+        degree: usize,
+        /// Basis size `M`.
+        terms: usize,
+        /// The integration settings.
+        settings: SolverSettings,
+        /// The offline tensors and their nonzeros.
+        tensors: Vec<TensorReport>,
+    },
+    /// Pseudo-spectral projection.
+    Collocation {
+        /// Total degree.
+        degree: usize,
+        /// Basis size `M`.
+        terms: usize,
+        /// The integration settings.
+        settings: SolverSettings,
+        /// The quadrature grid.
+        grid: Grid,
+        /// Nodes simulated.
+        nodes: usize,
+    },
+    /// Monte Carlo or randomised quasi-Monte Carlo.
+    MonteCarlo {
+        /// The integration settings.
+        settings: SolverSettings,
+        /// Samples.
+        samples: u64,
+        /// The seed of the streams.
+        seed: u64,
+        /// Random or QMC.
+        sampling: Sampling,
+        /// Samples per chunk (defines the streams).
+        chunk: usize,
+        /// Threads used (the result does not depend on them).
+        threads: usize,
+    },
+}
+
+/// The result of any [`Method`].
+#[derive(Debug, Clone)]
+pub struct Solution {
+    /// The method and its settings.
+    pub method: MethodInfo,
+    /// Mean and standard deviation of every state at every recorded step.
+    pub statistics: Statistics,
+    /// The PCE coefficients at every recorded step, for the spectral methods.
+    pub pce: Option<PceTrajectory>,
+    /// What it cost.
+    pub cost: Cost,
+    /// What is exact and what is not.
+    pub exactness: Exactness,
+    /// The estimated error of the statistics, where the method has an estimate.
+    pub error_estimate: Option<ErrorEstimate>,
+}
+
+impl Solution {
+    /// Mean and standard deviation of state `s` at the last recorded step.
+    pub fn at_end(&self, s: usize) -> (f64, f64) {
+        let last = self.statistics.len() - 1;
+        (self.statistics.mean(last, s), self.statistics.std(last, s))
+    }
+}
+
+/// Serialises the summary: method, cost, exactness, error estimate and the statistics at the
+/// last step (`final`: per state `[mean, std]`); the trajectories are left to tables.
+impl serde::Serialize for Solution {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let mut st = serializer.serialize_struct("Solution", 6)?;
+        st.serialize_field("method", &self.method)?;
+        st.serialize_field("cost", &self.cost)?;
+        st.serialize_field("exactness", &self.exactness)?;
+        st.serialize_field("error_estimate", &self.error_estimate)?;
+        let last = self.statistics.len().saturating_sub(1);
+        let final_values: Vec<[f64; 2]> = (0..self.statistics.states)
+            .map(|s| [self.statistics.mean(last, s), self.statistics.std(last, s)])
+            .collect();
+        st.serialize_field("t_end", &self.statistics.times.last())?;
+        st.serialize_field("final_mean_std", &final_values)?;
+        st.end()
+    }
+}
+
+/// Intrusive stochastic Galerkin of total degree `degree`, the [`Method`] over [`Galerkin`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StochasticGalerkin {
+    /// Total degree `p`.
+    pub degree: usize,
+    /// How the coefficient system is integrated.
+    pub settings: SolverSettings,
+}
+
+impl StochasticGalerkin {
+    /// Degree `degree`, forward Euler, every step recorded.
+    pub fn new(degree: usize) -> Self {
+        Self {
+            degree,
+            settings: SolverSettings::default(),
+        }
+    }
+    /// The same method integrating with `settings`.
+    pub fn with_settings(mut self, settings: SolverSettings) -> Self {
+        self.settings = settings;
+        self
+    }
+}
+
+impl Method for StochasticGalerkin {
+    fn solve(
+        &self,
+        problem: &Problem,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<Solution, MethodError> {
+        let gpc = Galerkin::new(problem, self.degree, self.settings)?;
+        let run = gpc.run()?;
+        let steps = problem.grid.steps() as u64;
+        progress(Progress {
+            done: steps,
+            total: steps,
+        });
+        let exactness = if gpc.is_exact() {
+            Exactness::exact()
+        } else {
+            Exactness::approximate(vec![
+                "non-polynomial terms are projected pseudo-spectrally at each evaluation".into(),
+            ])
+        };
+        Ok(Solution {
+            method: MethodInfo::Galerkin {
+                degree: self.degree,
+                terms: gpc.terms(),
+                settings: self.settings,
+                tensors: gpc.tensors().to_vec(),
+            },
+            statistics: run.trajectory.statistics(),
+            cost: Cost {
+                offline_seconds: gpc.offline_seconds(),
+                online_seconds: run.online_seconds,
+                flops_per_step: gpc.flops_per_step(),
+                flops_per_sample_step: None,
+                model_evaluations: 0,
+            },
+            pce: Some(run.trajectory),
+            exactness,
+            error_estimate: None,
+        })
+    }
+}
+
+impl Method for Collocation {
+    fn solve(
+        &self,
+        problem: &Problem,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<Solution, MethodError> {
+        let result = self.run(problem)?;
+        let nodes = result.nodes as u64;
+        progress(Progress {
+            done: nodes,
+            total: nodes,
+        });
+        // The projection of a degree-p output is exact when the rule integrates degree 2p:
+        // n >= p + 1 Gauss points per input, or a Smolyak level >= p.
+        let rule_exact = match self.grid {
+            Grid::Tensor { points_per_dim } => points_per_dim > self.degree,
+            Grid::Smolyak { level } => level >= self.degree,
+        };
+        let mut approximations = Vec::new();
+        if !rule_exact {
+            approximations.push(format!(
+                "the {} does not integrate products of degree-{} basis polynomials exactly",
+                self.grid, self.degree
+            ));
+        }
+        Ok(Solution {
+            method: MethodInfo::Collocation {
+                degree: self.degree,
+                terms: result.pce.basis.len(),
+                settings: self.settings,
+                grid: self.grid,
+                nodes: result.nodes,
+            },
+            statistics: result.pce.statistics(),
+            cost: Cost {
+                offline_seconds: 0.0,
+                online_seconds: result.wall_seconds,
+                flops_per_step: result.flops_per_node_step.saturating_mul(nodes),
+                flops_per_sample_step: Some(result.flops_per_node_step),
+                model_evaluations: nodes,
+            },
+            pce: Some(result.pce),
+            exactness: Exactness::approximate(approximations),
+            error_estimate: None,
+        })
+    }
+}
+
+impl Method for MonteCarlo {
+    fn solve(
+        &self,
+        problem: &Problem,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<Solution, MethodError> {
+        let result = self.run(problem, &mut |done, total| progress(Progress { done, total }))?;
+        let error_estimate = Some(standard_errors(&result.stats, result.samples));
+        Ok(Solution {
+            method: MethodInfo::MonteCarlo {
+                settings: *self.settings(),
+                samples: result.samples,
+                seed: result.seed,
+                sampling: result.sampling,
+                chunk: result.chunk,
+                threads: rayon::current_num_threads(),
+            },
+            statistics: result.stats,
+            pce: None,
+            cost: Cost {
+                offline_seconds: 0.0,
+                online_seconds: result.wall_seconds,
+                flops_per_step: result.flops_per_step,
+                flops_per_sample_step: Some(result.flops_per_sample_step),
+                model_evaluations: result.samples,
+            },
+            exactness: Exactness::approximate(vec![format!(
+                "sampling error of {} {} samples",
+                result.samples,
+                result.sampling.name()
+            )]),
+            error_estimate,
+        })
+    }
+}
+
+/// Standard errors of a sample mean, `σ̂/√N`, and of a sample standard deviation,
+/// `σ̂/√(2(N−1))` (exact for normal data, the usual large-sample estimate otherwise).
+fn standard_errors(stats: &Statistics, samples: u64) -> ErrorEstimate {
+    let n = samples as f64;
+    let se_mean = |std: f64| std / n.sqrt();
+    let se_std = |std: f64| std / (2.0 * (n - 1.0)).sqrt();
+    let last = stats.len() - 1;
+    let per_state = |f: &dyn Fn(f64) -> f64| -> (Vec<f64>, Vec<f64>) {
+        (0..stats.states)
+            .map(|s| {
+                let max = (0..stats.len()).map(|r| f(stats.std(r, s))).fold(0.0, f64::max);
+                (max, f(stats.std(last, s)))
+            })
+            .unzip()
+    };
+    let (mean_max, mean_at_end) = per_state(&se_mean);
+    let (std_max, std_at_end) = per_state(&se_std);
+    ErrorEstimate {
+        estimator: "standard error".into(),
+        mean_max,
+        mean_at_end,
+        std_max,
+        std_at_end,
+    }
+}

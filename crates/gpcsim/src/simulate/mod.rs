@@ -1,0 +1,506 @@
+//! Deterministic batch simulation: one compiled right-hand side integrated for many input
+//! vectors ("lanes") at once. Monte Carlo and collocation both run their samples/nodes through it.
+//!
+//! ## Layout
+//! A batch of $L$ lanes is stored *structure of arrays*: state $s$ of lane $l$ is at
+//! `x[s*L + l]`, input $j$ of lane $l$ at `inputs[j*L + l]`. Every inner loop is a plain loop over
+//! the $L$ lanes of a few slices, which LLVM vectorises.
+//!
+//! ## Compiled right-hand side
+//! [`BatchPlan::new`] groups the polynomial terms $c\,g(t)\,u^a x^b$ of each rate by their input
+//! monomial $U_u = u^a$:
+//! $$ f_e(t, x, u) = \sum_{u} U_u \Big( \sum_{s} \kappa_{e,u,s}(t)\, S_s(x) \Big) + \sum h_e(t, u, x),
+//! \qquad \kappa_{e,u,s}(t) = \sum_{\text{terms}} c\, g(t, k), $$
+//! where $S_s$ are the distinct state monomials of the whole system. So per evaluation:
+//!
+//! * each distinct state monomial of degree $\ge 2$ costs one multiply per lane: it is the
+//!   product of a lower-degree monomial (itself in the table, shared by all equations) and one
+//!   state; degree-1 monomials are the states; the constant monomial is a row of ones;
+//! * each $\kappa$ is a scalar, evaluated once per stage for all lanes;
+//! * the input monomials $U_u$ are fixed over time and computed once per batch; so is the
+//!   weight $W = \kappa U_u$ of every single-term input group whose $\kappa$ does not depend on
+//!   time (the common case: a coefficient times a parameter product times a state monomial),
+//!   which then costs one multiply and one add per lane;
+//! * terms without inputs are summed straight into the rate, skipping the $U$ multiply;
+//! * non-polynomial terms $h$ are evaluated lane by lane through [`NonPolynomialTerm::eval`].
+//!
+//! The sums are compiled into *passes*, each one loop over the lanes that fuses up to
+//! [`FUSE`] terms (`r[l] = r[l] + κ₀S₀[l] + κ₁S₁[l] + …`, `r[l] + W₀[l]S₀[l] + …`, or
+//! `r[l] + U₀[l](κ₀S₀[l]) + …`), and up to [`FUSE`] independent monomials, so a rate costs a few
+//! loads and one store per lane rather than one round trip through memory per term. Fusing keeps
+//! the order of the operations, hence the rounding, of the plain term-by-term sum.
+//!
+//! ## Integration
+//! Every lane is advanced by the one explicit Runge–Kutta stepper of [`crate::integrate`], with
+//! the method of the [`SolverSettings`] the plan was compiled for; time functions see the index
+//! `k` of the step being taken at every stage. A batch stops with [`SimulateError::Diverged`] as
+//! soon as any state of any lane is NaN or infinite (checked after every step, while the new
+//! values are in registers).
+//!
+//! ## FLOP count
+//! [`BatchPlan::flops_per_sample_step`] counts by construction the floating-point adds and
+//! multiplies the kernel executes per lane in one time step (a unit test counts them by
+//! executing the kernel with an instrumented number type). It excludes the per-stage scalar work
+//! ($\kappa$, time functions: amortised over the lanes), the once-per-batch input monomials and
+//! weights, the insides of non-polynomial functions (each costs one add) and the divergence check.
+//!
+//! ## Reproducibility
+//! Lanes are independent and every lane sees the same IEEE operations in the same order,
+//! whatever the batch size, lane position or instruction set (an AVX2 build of the kernel is
+//! picked at run time where available; Rust never contracts `a*b + c` into an FMA), so a sample's
+//! trajectory is bit-identical however the samples are batched.
+//!
+//! ## Reference
+//! E. Hairer, S. P. Nørsett, G. Wanner, *Solving Ordinary Differential Equations I*, 2nd ed.,
+//! Springer 1993, §II.1 (the classical Runge–Kutta method).
+
+mod kernel;
+mod plan;
+
+pub use plan::{BatchPlan, FUSE};
+
+use crate::integrate::{Diverged, Run, SolverSettings, Stages, explicit_step};
+use crate::system::Problem;
+use kernel::{Buffers, integrate_dispatch};
+use plan::Shape;
+
+/// Why a batch could not be run or stopped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SimulateError {
+    /// A state of a lane became non-finite.
+    #[error(transparent)]
+    Diverged(#[from] Diverged),
+    /// The input buffer does not hold `inputs × lanes` values.
+    #[error("{got} input values given, expected {expected} ({inputs} inputs x {lanes} lanes)")]
+    InputCount {
+        /// Values given.
+        got: usize,
+        /// Values expected.
+        expected: usize,
+        /// Inputs of the plan.
+        inputs: usize,
+        /// Lanes asked for.
+        lanes: usize,
+    },
+    /// The batch asked for no lanes, or more than the simulator holds.
+    #[error("a batch needs between 1 and {capacity} lanes, got {lanes}")]
+    LaneCount {
+        /// Lanes asked for.
+        lanes: usize,
+        /// The simulator's capacity.
+        capacity: usize,
+    },
+    /// The simulator was built for another plan.
+    #[error("the simulator's buffers were sized for a different plan")]
+    PlanMismatch,
+}
+
+/// Preallocated buffers for batches of up to `capacity` lanes of one plan; one per thread.
+#[derive(Debug, Clone)]
+pub struct BatchSimulator {
+    capacity: usize,
+    shape: Shape,
+    buffers: Buffers<f64>,
+}
+
+impl BatchSimulator {
+    /// Buffers for batches of at most `capacity` lanes (at least 1) of `plan`.
+    pub fn new(plan: &BatchPlan, capacity: usize) -> Self {
+        let capacity = capacity.max(1);
+        Self {
+            capacity,
+            shape: plan.shape(),
+            buffers: Buffers::new(plan, capacity),
+        }
+    }
+
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Integrates `lanes` lanes with inputs `inputs[j*lanes + l]`, calling
+    /// `observer(k, t_k, states)` at every recorded step (including $k = 0$ and the last) with
+    /// `states[s*lanes + l]`. Allocation-free.
+    pub fn run(
+        &mut self,
+        plan: &BatchPlan,
+        inputs: &[f64],
+        lanes: usize,
+        observer: &mut impl FnMut(usize, f64, &[f64]),
+    ) -> Result<(), SimulateError> {
+        if plan.shape() != self.shape {
+            return Err(SimulateError::PlanMismatch);
+        }
+        if lanes == 0 || lanes > self.capacity {
+            return Err(SimulateError::LaneCount {
+                lanes,
+                capacity: self.capacity,
+            });
+        }
+        let expected = plan.inputs * lanes;
+        if inputs.len() != expected {
+            return Err(SimulateError::InputCount {
+                got: inputs.len(),
+                expected,
+                inputs: plan.inputs,
+                lanes,
+            });
+        }
+        let b = &mut self.buffers;
+        b.load(plan, inputs, lanes);
+        let len = plan.states() * lanes;
+        let diverged = |x: &[f64], k: usize| -> Result<(), SimulateError> {
+            match x[..len].iter().position(|v| !v.is_finite()) {
+                None => Ok(()),
+                Some(i) => Err(Diverged {
+                    step: k,
+                    time: plan.grid.time(k),
+                    state: plan.state_names[i / lanes].clone(),
+                    run: Run::Lane { lane: i % lanes },
+                }
+                .into()),
+            }
+        };
+        diverged(&b.x, 0)?;
+        observer(0, 0.0, &b.x[..len]);
+        match integrate_dispatch(plan, lanes, b, inputs, observer) {
+            Ok(()) => Ok(()),
+            Err(k) => diverged(&b.x, k),
+        }
+    }
+}
+
+/// Reference simulation of one input vector with [`Expression::eval`](crate::system::Expression::eval)
+/// only: the states at every recorded step, `out[r][s]`. Same stepper and divergence rule as
+/// [`BatchSimulator::run`].
+pub fn simulate_one(
+    problem: &Problem,
+    settings: &SolverSettings,
+    inputs: &[f64],
+) -> Result<Vec<Vec<f64>>, SimulateError> {
+    let system = problem.system();
+    if inputs.len() != system.inputs.len() {
+        return Err(SimulateError::InputCount {
+            got: inputs.len(),
+            expected: system.inputs.len(),
+            inputs: system.inputs.len(),
+            lanes: 1,
+        });
+    }
+    let n = system.states.len();
+    let grid = system.grid;
+    let tfs = &system.time_functions;
+    let check = |x: &[f64], k: usize| -> Result<(), SimulateError> {
+        match x.iter().position(|v| !v.is_finite()) {
+            None => Ok(()),
+            Some(s) => Err(Diverged {
+                step: k,
+                time: grid.time(k),
+                state: system.states[s].name.clone(),
+                run: Run::Lane { lane: 0 },
+            }
+            .into()),
+        }
+    };
+    let mut x = vec![0.0; n];
+    system.initial_values(inputs, &mut x);
+    check(&x, 0)?;
+    let mut out = vec![x.clone()];
+    let tableau = settings.integrator.tableau();
+    let mut stages = Stages::new(tableau, n);
+    let steps = grid.steps();
+    for k in 0..steps {
+        explicit_step(tableau, grid.time(k), grid.dt(), &mut x, &mut stages, |_, t, y, o| {
+            for (o, e) in o.iter_mut().zip(&system.rates) {
+                *o = e.eval(tfs, t, k, inputs, y);
+            }
+        });
+        check(&x, k + 1)?;
+        if settings.is_recorded(k + 1, steps) {
+            out.push(x.clone());
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::kernel::step;
+    use super::*;
+    use crate::integrate::{Integrator, Real, axpy_check};
+    use crate::test_models::{blow_up, decay_normal, mixed, truck_shaped};
+    use std::cell::Cell;
+    use std::ops::{Add, Mul};
+
+    fn problem(system: crate::system::System) -> Problem {
+        Problem::new(system).unwrap()
+    }
+
+    /// The mixed test system with every 7th step recorded.
+    fn mixed_settings(integrator: Integrator) -> SolverSettings {
+        SolverSettings::new(integrator).with_record_every(7).unwrap()
+    }
+
+    fn lane_inputs(lanes: usize) -> Vec<f64> {
+        // input j of lane l at j*lanes + l
+        let mut v = vec![0.0; 3 * lanes];
+        for l in 0..lanes {
+            let f = l as f64 / lanes as f64;
+            v[l] = 0.8 + 0.4 * f;
+            v[lanes + l] = 0.5 + f;
+            v[2 * lanes + l] = 0.2 + 0.2 * (1.0 - f);
+        }
+        v
+    }
+
+    #[test]
+    fn batch_agrees_with_scalar_reference() {
+        for integrator in Integrator::ALL {
+            let system = problem(mixed());
+            let settings = mixed_settings(integrator);
+            let plan = BatchPlan::new(&system, settings);
+            assert!(
+                plan.state_monomials() >= 4,
+                "x0^2, x0^3, x1^2, x1^2 x2, ..."
+            );
+            let lanes = 7;
+            let inputs = lane_inputs(lanes);
+            let mut sim = BatchSimulator::new(&plan, 16);
+            let mut recorded = Vec::new();
+            let mut steps = Vec::new();
+            sim.run(&plan, &inputs, lanes, &mut |k, t, x| {
+                assert_eq!(t, plan.grid().time(k));
+                steps.push(k);
+                recorded.push(x.to_vec());
+            })
+            .unwrap();
+            assert_eq!(steps, settings.recorded_steps(system.grid.steps()));
+            assert_eq!(steps.len(), plan.recorded_len());
+            assert_eq!(*steps.last().unwrap(), 300);
+            for l in 0..lanes {
+                let u: Vec<f64> = (0..3).map(|j| inputs[j * lanes + l]).collect();
+                // Alone in a batch of one, the lane gives the same bits.
+                let mut alone = Vec::new();
+                sim.run(&plan, &u, 1, &mut |_, _, x| alone.push(x.to_vec()))
+                    .unwrap();
+                for (a, b) in alone.iter().zip(&recorded) {
+                    for s in 0..3 {
+                        assert_eq!(a[s].to_bits(), b[s * lanes + l].to_bits());
+                    }
+                }
+                let reference = simulate_one(&system, &settings, &u).unwrap();
+                assert_eq!(reference.len(), recorded.len());
+                for (r, (xr, xb)) in reference.iter().zip(&recorded).enumerate() {
+                    for s in 0..3 {
+                        let (a, b) = (xb[s * lanes + l], xr[s]);
+                        assert!(
+                            (a - b).abs() <= 1e-13 * b.abs(),
+                            "{integrator:?} lane {l} r {r} s {s}: {a} vs {b}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    fn final_value(system: crate::system::System, integrator: Integrator, inputs: &[f64]) -> f64 {
+        let plan = BatchPlan::new(&problem(system), SolverSettings::new(integrator));
+        let mut sim = BatchSimulator::new(&plan, 1);
+        let mut last = f64::NAN;
+        sim.run(&plan, inputs, 1, &mut |_, _, x| last = x[0])
+            .unwrap();
+        last
+    }
+
+    #[test]
+    fn rk4_converges_at_fourth_order() {
+        let k = 1.3;
+        let exact = (-k * 2.0f64).exp();
+        let e1 = (final_value(decay_normal(k, 0.1), Integrator::Rk4, &[k]) - exact).abs();
+        let e2 = (final_value(decay_normal(k, 0.05), Integrator::Rk4, &[k]) - exact).abs();
+        let ratio = e1 / e2;
+        assert!((15.0..17.0).contains(&ratio), "ratio {ratio}");
+        // Euler: first order.
+        let e1 = (final_value(decay_normal(k, 0.01), Integrator::Euler, &[k]) - exact).abs();
+        let e2 = (final_value(decay_normal(k, 0.005), Integrator::Euler, &[k]) - exact).abs();
+        assert!((1.9..2.1).contains(&(e1 / e2)));
+    }
+
+    #[test]
+    fn divergence_is_reported_with_state_and_lane() {
+        let system = problem(blow_up());
+        let plan = BatchPlan::new(&system, SolverSettings::default());
+        let mut sim = BatchSimulator::new(&plan, 4);
+        // Lane 0 has a = 0 (y stays 1), lane 1 has a = 1: dy/dt = y^2 blows up near t = 1.
+        let err = sim
+            .run(&plan, &[0.0, 1.0], 2, &mut |_, _, _| {})
+            .unwrap_err();
+        match &err {
+            SimulateError::Diverged(Diverged {
+                step,
+                time,
+                state,
+                run: Run::Lane { lane },
+            }) => {
+                let (step, time, lane) = (*step, *time, *lane);
+                assert_eq!(state, "y");
+                assert_eq!(lane, 1);
+                assert!(step > 900 && step < 2000, "step {step}");
+                assert!((time - step as f64 * 1e-3).abs() < 1e-12);
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(err.to_string().contains("state y"));
+        let reference = simulate_one(&system, &SolverSettings::default(), &[1.0]).unwrap_err();
+        assert!(matches!(
+            reference,
+            SimulateError::Diverged(Diverged {
+                run: Run::Lane { lane: 0 },
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn the_finiteness_check_flags_exactly_inf_and_nan() {
+        for v in [
+            0.0,
+            -0.0,
+            1.0,
+            -3.5e300,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+        ] {
+            let mut x = [v, 1.0, 2.0];
+            assert_eq!(axpy_check(&mut x, 0.0, &[0.0; 3]), !v.is_finite(), "{v}");
+        }
+    }
+
+    #[test]
+    fn bad_calls_are_refused() {
+        let system = problem(blow_up());
+        let plan = BatchPlan::new(&system, SolverSettings::default());
+        let mut sim = BatchSimulator::new(&plan, 2);
+        assert!(matches!(
+            sim.run(&plan, &[0.0; 3], 3, &mut |_, _, _| {}),
+            Err(SimulateError::LaneCount { .. })
+        ));
+        assert!(matches!(
+            sim.run(&plan, &[0.0; 3], 2, &mut |_, _, _| {}),
+            Err(SimulateError::InputCount { .. })
+        ));
+        let other = BatchPlan::new(&problem(mixed()), SolverSettings::default());
+        assert_eq!(
+            sim.run(&other, &[0.0; 3], 1, &mut |_, _, _| {}),
+            Err(SimulateError::PlanMismatch)
+        );
+    }
+
+    thread_local! {
+        static OPS: Cell<u64> = const { Cell::new(0) };
+    }
+
+    fn count_op() {
+        OPS.with(|c| c.set(c.get() + 1));
+    }
+
+    /// A number that counts every add and multiply done on it.
+    #[derive(Debug, Clone, Copy)]
+    struct Counted(f64);
+
+    impl Add for Counted {
+        type Output = Counted;
+        fn add(self, o: Counted) -> Counted {
+            count_op();
+            Counted(self.0 + o.0)
+        }
+    }
+    impl Mul for Counted {
+        type Output = Counted;
+        fn mul(self, o: Counted) -> Counted {
+            count_op();
+            Counted(self.0 * o.0)
+        }
+    }
+    impl Real for Counted {
+        fn from_f64(v: f64) -> Self {
+            Counted(v)
+        }
+        fn to_f64(self) -> f64 {
+            self.0
+        }
+    }
+
+    #[test]
+    fn flop_count_matches_executed_operations() {
+        for integrator in Integrator::ALL {
+            let plan = BatchPlan::new(&problem(mixed()), mixed_settings(integrator));
+            let lanes = 5;
+            let inputs = lane_inputs(lanes);
+            let mut counted = Buffers::<Counted>::new(&plan, lanes);
+            let mut plain = Buffers::<f64>::new(&plan, lanes);
+            counted.load(&plan, &inputs, lanes);
+            plain.load(&plan, &inputs, lanes);
+            for k in 0..4 {
+                counted.kappas(&plan, k);
+                plain.kappas(&plan, k);
+                OPS.with(|c| c.set(0));
+                step(&plan, lanes, k, &mut counted, &inputs);
+                let executed = OPS.with(Cell::get);
+                assert_eq!(executed, lanes as u64 * plan.flops_per_sample_step());
+                step(&plan, lanes, k, &mut plain, &inputs);
+                for (c, v) in counted.x.iter().zip(&plain.x) {
+                    assert_eq!(c.0.to_bits(), v.to_bits());
+                }
+            }
+            assert!(plan.flops_per_rhs() > 20);
+        }
+    }
+
+    /// CPU time of this thread in ns (Linux; 0 elsewhere), for timings on a shared machine.
+    pub(crate) fn thread_cpu_ns() -> u64 {
+        std::fs::read_to_string("/proc/thread-self/schedstat")
+            .ok()
+            .and_then(|s| s.split_whitespace().next()?.parse().ok())
+            .unwrap_or(0)
+    }
+
+    /// Release timing of the kernel: `cargo test --release -p gpcsim --lib kernel_speed -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn kernel_speed() {
+        let plan = BatchPlan::new(&problem(truck_shaped(2400)), SolverSettings::default());
+        println!(
+            "terms 25, state monomials {}, input monomials {}, passes {}, flops/sample-step {}",
+            plan.state_monomials(),
+            plan.input_monomials(),
+            plan.passes(),
+            plan.flops_per_sample_step()
+        );
+        for lanes in [32, 64, 128, 256, 512] {
+            let mut sim = BatchSimulator::new(&plan, lanes);
+            let inputs: Vec<f64> = (0..4 * lanes).map(|i| 1.0 + 1e-3 * i as f64).collect();
+            let reps = (20_000 / lanes).max(1);
+            let start = std::time::Instant::now();
+            let cpu = thread_cpu_ns();
+            let mut sink = 0.0;
+            for _ in 0..reps {
+                sim.run(&plan, &inputs, lanes, &mut |_, _, x| sink += x[0])
+                    .unwrap();
+            }
+            let per = (reps * lanes * 2400) as f64;
+            let ns = start.elapsed().as_secs_f64() * 1e9 / per;
+            let cpu_ns = (thread_cpu_ns() - cpu) as f64 / per;
+            println!(
+                "lanes {lanes}: {ns:.2} ns wall, {cpu_ns:.2} ns CPU per sample-step ({sink:.3})"
+            );
+        }
+    }
+}
