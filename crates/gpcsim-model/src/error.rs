@@ -270,7 +270,7 @@ pub enum ModelErrorKind {
     UnknownDistribution { name: String },
     #[error("invalid distribution parameters: {error}")]
     Distribution { error: DistributionError },
-    #[error("unknown method \"{name}\" (known: euler, rk4)")]
+    #[error("unknown method \"{name}\" (known: euler, heun, rk4)")]
     UnknownMethod { name: String },
     #[error("record_every must be a positive integer, got {value}")]
     InvalidRecordEvery { value: i64 },

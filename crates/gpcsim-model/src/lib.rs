@@ -10,7 +10,7 @@
 //! [time]
 //! t_end = 1.0
 //! dt = 1e-3                        # must give a whole number of steps
-//! method = "euler"                 # or "rk4"
+//! method = "euler"                 # or "heun", "rk4"
 //! record_every = 1                 # optional: keep every n-th step in the outputs
 //!
 //! [constants]                      # numbers, or expressions of earlier constants
@@ -113,7 +113,8 @@ pub use error::{
     Context, ExpressionProblem, Location, ModelError, ModelErrorKind, NameRole, Table,
 };
 
-use gpcsim::system::System;
+use gpcsim::integrate::SolverSettings;
+use gpcsim::system::{Problem, System};
 use std::path::Path;
 
 /// A compiled model file.
@@ -123,6 +124,8 @@ pub struct Model {
     pub name: String,
     /// The compiled system (its `name` is the model's).
     pub system: System,
+    /// The `[time]` table's integration settings (`method`, `record_every`).
+    pub settings: SolverSettings,
     /// Constants in file order, with their values.
     pub constants: Vec<(String, f64)>,
     /// Lets in file order, with their text.
@@ -134,6 +137,11 @@ pub struct Model {
 }
 
 impl Model {
+    /// The compiled system as a validated [`Problem`] (a compiled model always validates).
+    pub fn problem(&self) -> Problem {
+        Problem::new(self.system.clone()).expect("the compiler emits only valid systems")
+    }
+
     /// The value of a constant.
     pub fn constant(&self, name: &str) -> Option<f64> {
         self.constants
@@ -144,7 +152,8 @@ impl Model {
 }
 
 /// Reads and compiles the model file at `path`; errors name the file by its path.
-pub fn load(path: &Path) -> Result<Model, ModelError> {
+pub fn load(path: impl AsRef<Path>) -> Result<Model, ModelError> {
+    let path = path.as_ref();
     let label = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| ModelError {
         file: label.clone(),

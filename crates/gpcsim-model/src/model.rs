@@ -7,7 +7,8 @@ use crate::error::{
 };
 use crate::expr::{self, Ast, Function};
 use gpcsim::distribution::{Beta, Distribution, DistributionError, Gamma, Normal, Uniform};
-use gpcsim::system::{Input, Integrator, StateInfo, System, TimeGrid, TimeGridError};
+use gpcsim::integrate::{Integrator, SolverSettings};
+use gpcsim::system::{Input, StateInfo, System, TimeGrid, TimeGridError};
 use std::collections::HashMap;
 use std::sync::Arc;
 use toml::{Table as TomlTable, Value};
@@ -595,8 +596,8 @@ pub(crate) fn compile(text: &str, file: &str) -> Result<Model, ModelError> {
         c.constants.push(v);
     }
 
-    // Time grid.
-    let grid = {
+    // Time grid, and the solver settings kept apart from it.
+    let (grid, settings) = {
         let number = |key: &'static str| -> Result<f64, ModelError> {
             let value = c.report.required(time, key, &Table::Time)?;
             let location = Location::key(Table::Time, key);
@@ -608,8 +609,9 @@ pub(crate) fn compile(text: &str, file: &str) -> Result<Model, ModelError> {
         // Forward Euler when `method` is left out, as in the paper.
         let euler = Value::String("euler".to_string());
         let method = match time.get("method").unwrap_or(&euler) {
-            Value::String(s) if s == "euler" => Integrator::Euler,
-            Value::String(s) if s == "rk4" => Integrator::Rk4,
+            Value::String(s) if Integrator::from_name(s).is_some() => {
+                Integrator::from_name(s).expect("checked")
+            }
             Value::String(s) => {
                 return Err(c.report.error(
                     Location::key(Table::Time, "method"),
@@ -626,12 +628,15 @@ pub(crate) fn compile(text: &str, file: &str) -> Result<Model, ModelError> {
         };
         let record_every = match time.get("record_every") {
             None => 1,
-            Some(Value::Integer(n)) => usize::try_from(*n).map_err(|_| {
-                c.report.error(
-                    Location::key(Table::Time, "record_every"),
-                    ModelErrorKind::InvalidRecordEvery { value: *n },
-                )
-            })?,
+            Some(Value::Integer(n)) => usize::try_from(*n)
+                .ok()
+                .filter(|&n| n >= 1)
+                .ok_or_else(|| {
+                    c.report.error(
+                        Location::key(Table::Time, "record_every"),
+                        ModelErrorKind::InvalidRecordEvery { value: *n },
+                    )
+                })?,
             Some(other) => {
                 return Err(c.report.wrong_type(
                     Location::key(Table::Time, "record_every"),
@@ -644,17 +649,16 @@ pub(crate) fn compile(text: &str, file: &str) -> Result<Model, ModelError> {
             let key = match error {
                 TimeGridError::NonPositiveStep { .. } | TimeGridError::NotWholeSteps { .. } => "dt",
                 TimeGridError::NonPositiveEnd { .. } => "t_end",
-                TimeGridError::ZeroRecordEvery { .. } => "record_every",
             };
             c.report.error(
                 Location::key(Table::Time, key),
                 ModelErrorKind::TimeGrid { error },
             )
         };
-        TimeGrid::new(t_end, dt, method)
-            .map_err(grid_error)?
+        let settings = SolverSettings::new(method)
             .with_record_every(record_every)
-            .map_err(grid_error)?
+            .expect("record_every checked >= 1");
+        (TimeGrid::new(t_end, dt).map_err(grid_error)?, settings)
     };
 
     // Inputs.
@@ -751,6 +755,7 @@ pub(crate) fn compile(text: &str, file: &str) -> Result<Model, ModelError> {
     Ok(Model {
         name,
         system,
+        settings,
         constants: constants_raw
             .iter()
             .map(|(k, _)| k.clone())

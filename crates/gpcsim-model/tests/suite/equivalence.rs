@@ -2,23 +2,24 @@
 //! path to the same numbers.
 
 use gpcsim::galerkin::Galerkin;
-use gpcsim::launch::TruckParams;
-use gpcsim::system::Integrator;
+use gpcsim::integrate::SolverSettings;
+use gpcsim::system::Problem;
+use gpcsim::test_models::truck::TruckParams;
 use gpcsim::tolerance::EXACT_RELATIVE;
 
 #[test]
 fn model_file_truck_reproduces_the_built_in_launch() {
     let text = gpcsim_model::embedded("truck-launch").expect("embedded truck");
     let model = gpcsim_model::parse(text, "truck-launch.toml").unwrap();
-    let built = TruckParams::default().system(Integrator::Euler).unwrap();
+    let built = Problem::new(TruckParams::default().system().unwrap()).unwrap();
     let degree = 3;
-    let a = Galerkin::new(&model.system, degree)
+    let a = Galerkin::new(&model.problem(), degree, model.settings)
         .unwrap()
         .run()
         .unwrap()
         .trajectory
         .statistics();
-    let b = Galerkin::new(&built, degree)
+    let b = Galerkin::new(&built, degree, SolverSettings::default())
         .unwrap()
         .run()
         .unwrap()

@@ -303,7 +303,7 @@ fn unknown_distribution() {
 #[test]
 fn method_defaults_to_euler() {
     let m = gpcsim_model::parse(&with("method = \"euler\"\n", ""), "m.toml").unwrap();
-    assert_eq!(m.system.grid.integrator, gpcsim::system::Integrator::Euler);
+    assert_eq!(m.settings.integrator, gpcsim::integrate::Integrator::Euler);
 }
 
 #[test]
@@ -550,7 +550,7 @@ fn bad_time_grid() {
     let e = error(&with("dt = 0.1", "dt = 0.1\nrecord_every = 0"));
     mentions(
         &e,
-        &["[time] key record_every", "record_every must be >= 1"],
+        &["[time] key record_every", "record_every must be a positive integer, got 0"],
     );
     let e = error(&with("dt = 0.1", "dt = 0.1\nrecord_every = -3"));
     assert_eq!(e.kind, ModelErrorKind::InvalidRecordEvery { value: -3 });

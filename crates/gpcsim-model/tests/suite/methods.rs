@@ -33,7 +33,7 @@ fn decay_uniform_by_all_methods_matches_closed_form() {
     let continuous = (-0.5f64).exp() - (-1.5f64).exp();
     assert!((mean - continuous).abs() < 1e-3 * continuous);
 
-    let g = Galerkin::new(sys, 6)
+    let g = Galerkin::new(&m.problem(), 6, m.settings)
         .unwrap()
         .run()
         .unwrap()
@@ -46,12 +46,15 @@ fn decay_uniform_by_all_methods_matches_closed_form() {
     );
     assert!((g.std(last, 0) - var.sqrt()).abs() < 1e-6 * var.sqrt());
 
-    let c = Collocation::tensor(6, 12).run(sys).unwrap();
+    let c = Collocation::tensor(6, 12)
+        .with_settings(m.settings)
+        .run(&m.problem()).unwrap();
     let cs = c.pce.statistics();
     assert!((cs.mean(last, 0) - mean).abs() < 1e-9 * mean);
     assert!((cs.mean(last, 0) - g.mean(last, 0)).abs() < 1e-9 * mean);
 
-    let mc = MonteCarlo::new(20_000, 7).unwrap().run(sys, None).unwrap();
+    let mc = MonteCarlo::new(20_000, 7).unwrap().with_settings(m.settings)
+        .run(&m.problem(), &mut |_, _| {}).unwrap();
     let se = mc.stats.std(last, 0) / (mc.samples as f64).sqrt();
     assert!((mc.stats.mean(last, 0) - mean).abs() < MC_STANDARD_ERRORS * se);
 }
@@ -68,7 +71,7 @@ fn decay_gamma_by_all_methods_matches_closed_form() {
     // E[e^{-k t}] = (1 + scale t)^{-shape} = 1.25^-2.
     assert!((mean - 1.25f64.powi(-2)).abs() < 1e-3);
 
-    let g = Galerkin::new(sys, 6)
+    let g = Galerkin::new(&m.problem(), 6, m.settings)
         .unwrap()
         .run()
         .unwrap()
@@ -81,13 +84,16 @@ fn decay_gamma_by_all_methods_matches_closed_form() {
     );
     assert!((g.std(last, 0) - var.sqrt()).abs() < 1e-3 * var.sqrt());
 
-    let c = Collocation::tensor(6, 14).run(sys).unwrap();
+    let c = Collocation::tensor(6, 14)
+        .with_settings(m.settings)
+        .run(&m.problem()).unwrap();
     assert!((c.pce.statistics().mean(last, 0) - mean).abs() < 1e-6 * mean);
 
     let mc = MonteCarlo::new(20_000, 3)
         .unwrap()
         .with_sampling(Sampling::Qmc)
-        .run(sys, None)
+        .with_settings(m.settings)
+        .run(&m.problem(), &mut |_, _| {})
         .unwrap();
     let se = mc.stats.std(last, 0) / (mc.samples as f64).sqrt();
     assert!((mc.stats.mean(last, 0) - mean).abs() < MC_STANDARD_ERRORS * se);
@@ -96,7 +102,9 @@ fn decay_gamma_by_all_methods_matches_closed_form() {
 #[test]
 fn ishigami_sobol_indices_by_collocation_through_the_model_path() {
     let m = model("ishigami");
-    let c = Collocation::tensor(12, 20).run(&m.system).unwrap();
+    let c = Collocation::tensor(12, 20)
+        .with_settings(m.settings)
+        .run(&m.problem()).unwrap();
     let last = c.pce.len() - 1;
     assert_ishigami_indices(&c.pce.sobol(last, 0));
 }
@@ -104,7 +112,7 @@ fn ishigami_sobol_indices_by_collocation_through_the_model_path() {
 #[test]
 fn ishigami_by_galerkin_projects_the_non_polynomial_terms() {
     let m = model("ishigami");
-    let g = Galerkin::new(&m.system, 8).unwrap();
+    let g = Galerkin::new(&m.problem(), 8, m.settings).unwrap();
     assert!(!g.is_exact());
     let run = g.run().unwrap();
     let last = run.trajectory.len() - 1;
@@ -126,14 +134,15 @@ fn assert_ishigami_indices(s: &gpcsim::pce::Sobol) {
 #[test]
 fn oscillator_galerkin_agrees_with_collocation() {
     let m = model("oscillator-beta");
-    let sys = &m.system;
-    let g = Galerkin::new(sys, 4)
+    let g = Galerkin::new(&m.problem(), 4, m.settings)
         .unwrap()
         .run()
         .unwrap()
         .trajectory
         .statistics();
-    let c = Collocation::tensor(4, 8).run(sys).unwrap().pce.statistics();
+    let c = Collocation::tensor(4, 8)
+        .with_settings(m.settings)
+        .run(&m.problem()).unwrap().pce.statistics();
     assert_eq!(g.len(), c.len());
     for r in 0..g.len() {
         for s in 0..2 {

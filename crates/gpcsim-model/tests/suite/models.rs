@@ -3,7 +3,8 @@
 
 use crate::Rng;
 use gpcsim::distribution::Distribution;
-use gpcsim::system::{Expression, Integrator, Monomial, System};
+use gpcsim::integrate::Integrator;
+use gpcsim::system::{Expression, Monomial, System};
 use gpcsim_model::{Model, embedded, embedded_names, parse};
 
 fn model(name: &str) -> Model {
@@ -163,7 +164,7 @@ fn truck_rates_match_the_spec_physics() {
     );
     assert_eq!(s.grid.steps(), 2400);
     assert_eq!(s.grid.dt(), 1e-3);
-    assert_eq!(s.grid.integrator, Integrator::Euler);
+    assert_eq!(m.settings.integrator, Integrator::Euler);
     assert!(s.is_polynomial());
     let mut x0 = [f64::NAN; 4];
     s.initial_values(&[20000.0, 150.0, 120.0, 0.0], &mut x0);
@@ -393,8 +394,8 @@ fn ishigami_is_one_euler_step_of_the_function() {
 fn oscillator_rates() {
     let m = model("oscillator-beta");
     let s = &m.system;
-    assert_eq!(s.grid.integrator, Integrator::Rk4);
-    assert_eq!(s.grid.record_every(), 10);
+    assert_eq!(m.settings.integrator, Integrator::Rk4);
+    assert_eq!(m.settings.record_every(), 10);
     assert_eq!(
         s.inputs[1].distribution.describe(),
         "beta(alpha=2, beta=5, low=0.05, high=0.3)"
