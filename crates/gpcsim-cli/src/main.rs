@@ -4,7 +4,7 @@
 mod commands;
 mod output;
 mod progress;
-mod study;
+mod summary;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

@@ -7,7 +7,7 @@ use std::io::IsTerminal;
 pub struct Bar(Option<ProgressBar>);
 
 pub fn bar(total: u64, what: &str) -> Bar {
-    if !std::io::stderr().is_terminal() {
+    if total == 0 || !std::io::stderr().is_terminal() {
         return Bar(None);
     }
     let pb = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());

@@ -19,6 +19,7 @@ pub mod csv;
 mod error;
 pub mod figure;
 pub mod json;
+pub mod study;
 pub mod table;
 
 pub use error::{Axis, ImageFormat, ReportError, Result};

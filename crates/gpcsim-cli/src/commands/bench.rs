@@ -4,17 +4,16 @@ use clap::Args;
 use gpcsim::basis::Basis;
 use gpcsim::family::Family;
 use gpcsim::galerkin::Galerkin;
-use gpcsim::launch::{HandGalerkin, TruckParams};
 use gpcsim::montecarlo::MonteCarlo;
-use gpcsim::system::Integrator;
 use gpcsim::tensor::TensorBuilder;
+use gpcsim::test_models::truck::{HandGalerkin, TruckParams};
 use std::time::Instant;
 
 /// Measures the speed targets.
 ///
 /// Measures the speed targets: tensor builds, the Galerkin offline and online phases of the
-/// truck launch (online on one core), the compiled against the hand-written online step, and
-/// Monte Carlo with 10^6 samples on all cores.
+/// truck launch of models/truck-launch.toml (online on one core), the compiled against the
+/// hand-written online step, and Monte Carlo with 10^6 samples on all cores.
 #[derive(Debug, Args)]
 pub struct BenchArgs {
     /// Repetitions of each short measurement (the best is reported).
@@ -23,9 +22,6 @@ pub struct BenchArgs {
     /// Monte Carlo samples (0 to skip).
     #[arg(long, default_value_t = 1_000_000)]
     pub mc: u64,
-    /// Skip timing the online step of the embedded models/truck-launch.toml.
-    #[arg(long)]
-    pub skip_model: bool,
 }
 
 fn best<T>(repeat: usize, mut f: impl FnMut() -> T) -> (f64, T) {
@@ -72,9 +68,11 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         );
     }
 
-    let params = TruckParams::default();
-    let system = params.system(Integrator::Euler)?;
-    let (s, g) = best(args.repeat, || Galerkin::new(&system, 4));
+    let text = gpcsim_model::embedded("truck-launch")
+        .ok_or_else(|| anyhow::anyhow!("embedded truck model missing"))?;
+    let model = gpcsim_model::parse(text, "truck-launch.toml")?;
+    let problem = model.problem();
+    let (s, g) = best(args.repeat, || Galerkin::new(&problem, 4, model.settings));
     let g = g?;
     push(
         "launch gPC p = 4: offline phase".into(),
@@ -83,7 +81,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         format!("M = {}", g.terms()),
     );
     let one_core = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
-    let steps = system.grid.steps();
+    let steps = problem.grid.steps();
     let mut ws = g.workspace();
     let (s, _) = one_core.install(|| {
         best(args.repeat, || {
@@ -98,14 +96,17 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         format!("{} FLOPs/step", g.flops_per_step()),
     );
     let compiled = s;
+    // The hand-written oracle of the same terms (tests' support code), for comparison.
+    let params = TruckParams::default();
     let mut hand = HandGalerkin::new(&params, 4)?;
+    let dt = problem.grid.dt();
     let (s, _) = best(args.repeat, || {
         let mut x = g.initial().to_vec();
         let mut dx = vec![0.0; x.len()];
         for k in 0..steps {
-            hand.rhs(system.grid.time(k), k, &x, &mut dx);
+            hand.rhs(problem.grid.time(k), k, &x, &mut dx);
             for (xi, d) in x.iter_mut().zip(&dx) {
-                *xi += system.grid.dt() * d;
+                *xi += dt * d;
             }
         }
         x
@@ -116,26 +117,11 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         "compiled within 20 %",
         format!("compiled / hand-written = {:.2}", compiled / s),
     );
-    if !args.skip_model {
-        let text = gpcsim_model::embedded("truck-launch")
-            .ok_or_else(|| anyhow::anyhow!("embedded truck model missing"))?;
-        let model = gpcsim_model::parse(text, "truck-launch.toml")?;
-        let gm = Galerkin::new(&model.system, 4)?;
-        let mut ws = gm.workspace();
-        let (s, _) = best(args.repeat, || {
-            let mut x = gm.initial().to_vec();
-            gm.predict(0, steps, &mut x, &mut ws, None)
-        });
-        push(
-            "launch gPC p = 4: online from models/truck-launch.toml".into(),
-            s,
-            "same as compiled",
-            format!("{} FLOPs/step", gm.flops_per_step()),
-        );
-    }
     if args.mc > 0 {
         let t = Instant::now();
-        let mc = MonteCarlo::new(args.mc, 1)?.run(&system, None)?;
+        let mc = MonteCarlo::new(args.mc, 1)?
+            .with_settings(model.settings)
+            .run(&problem, &mut |_, _| {})?;
         push(
             format!(
                 "launch Monte Carlo, N = {}, {} threads",
@@ -144,7 +130,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             ),
             t.elapsed().as_secs_f64(),
             "< 10 s (N = 10^6)",
-            format!("{} FLOPs/step/sample", mc.flops_per_step),
+            format!("{} FLOPs/step/sample", mc.flops_per_sample_step),
         );
     }
     crate::output::out!(

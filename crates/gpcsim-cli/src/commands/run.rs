@@ -3,13 +3,12 @@
 use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use gpcsim::collocation::{Collocation, Grid};
-use gpcsim::galerkin::Galerkin;
+use gpcsim::method::{Method, StochasticGalerkin};
 use gpcsim::montecarlo::{MonteCarlo, Sampling};
-use serde_json::json;
+use gpcsim_report::study::{self, StudyResults};
 use std::path::PathBuf;
 
-use crate::progress;
-use crate::study::{self, StudyResults};
+use crate::{progress, summary};
 
 /// Any model file, by Galerkin, collocation or Monte Carlo.
 ///
@@ -61,6 +60,8 @@ pub enum MethodName {
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let model = gpcsim_model::load(&args.model)?;
     let system = &model.system;
+    let problem = model.problem();
+    let settings = model.settings;
     let out = args
         .out
         .clone()
@@ -68,41 +69,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     if args.method != MethodName::Mc && args.degree == 0 {
         bail!("--degree must be at least 1");
     }
-    let mut summary = json!({
-        "model": model.name,
-        "file": args.model.display().to_string(),
-        "t_end": system.grid.t_end(),
-        "dt": system.grid.dt(),
-        "steps": system.grid.steps(),
-        "integrator": system.grid.integrator.name(),
-        "states": system.state_names(),
-        "inputs": system.inputs.iter().map(|i| json!({"name": i.name, "distribution": i.distribution.describe()})).collect::<Vec<_>>(),
-    });
-    let (stats, sobol, label) = match args.method {
-        MethodName::Galerkin => {
-            let g = Galerkin::new(system, args.degree)?;
-            let run = g.run()?;
-            summary["method"] = json!({
-                "name": "galerkin",
-                "degree": args.degree,
-                "terms": g.terms(),
-                "exact": g.is_exact(),
-                "tensors": g.tensors(),
-                "flops_per_step": g.flops_per_step(),
-                "offline_seconds": g.offline_seconds(),
-                "online_seconds": run.online_seconds,
-            });
-            if !g.is_exact() {
-                eprintln!(
-                    "note: non-polynomial terms are projected pseudo-spectrally (approximate)"
-                );
-            }
-            (
-                run.trajectory.statistics(),
-                Some(run.trajectory.sobol_trajectory()),
-                format!("Galerkin p={}", args.degree),
-            )
-        }
+    let (method, label): (Box<dyn Method>, String) = match args.method {
+        MethodName::Galerkin => (
+            Box::new(StochasticGalerkin::new(args.degree).with_settings(settings)),
+            format!("Galerkin p={}", args.degree),
+        ),
         MethodName::Collocation => {
             let grid = match args.smolyak {
                 Some(level) => Grid::Smolyak { level },
@@ -110,22 +81,12 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
                     points_per_dim: args.points.unwrap_or(args.degree + 1),
                 },
             };
-            let c = Collocation {
-                degree: args.degree,
-                grid,
-            };
-            let result = c.run(system)?;
-            summary["method"] = json!({
-                "name": "collocation",
-                "degree": args.degree,
-                "terms": result.pce.basis.len(),
-                "grid": format!("{grid:?}"),
-                "nodes": result.nodes,
-                "wall_seconds": result.wall_seconds,
-            });
             (
-                result.pce.statistics(),
-                Some(result.pce.sobol_trajectory()),
+                Box::new(Collocation {
+                    degree: args.degree,
+                    grid,
+                    settings,
+                }),
                 format!("collocation p={}", args.degree),
             )
         }
@@ -135,43 +96,51 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             } else {
                 Sampling::Random
             };
-            let bar = progress::bar(args.samples, "Monte Carlo");
-            let report = |done: u64, _: u64| bar.set(done);
-            let mc = MonteCarlo::new(args.samples, args.seed)?
-                .with_sampling(sampling)
-                .run(system, Some(&report))?;
-            bar.finish();
-            summary["method"] = json!({
-                "name": if args.qmc { "qmc" } else { "mc" },
-                "samples": mc.samples,
-                "seed": args.seed,
-                "flops_per_step_per_sample": mc.flops_per_step,
-                "flops_per_step": mc.flops_total_per_step,
-                "wall_seconds": mc.wall_seconds,
-            });
-            let label = format!("{} N={}", if args.qmc { "QMC" } else { "MC" }, mc.samples);
-            (mc.stats, None, label)
+            (
+                Box::new(
+                    MonteCarlo::new(args.samples, args.seed)?
+                        .with_sampling(sampling)
+                        .with_settings(settings),
+                ),
+                format!(
+                    "{} N={}",
+                    if args.qmc { "QMC" } else { "MC" },
+                    args.samples
+                ),
+            )
         }
     };
-    let last = stats.len() - 1;
-    let mut at_end = serde_json::Map::new();
-    for (s, name) in system.state_names().iter().enumerate() {
-        at_end.insert(
-            name.to_string(),
-            json!({"mean": stats.mean(last, s), "std": stats.std(last, s)}),
-        );
+    let bar = progress::bar(
+        if args.method == MethodName::Mc {
+            args.samples
+        } else {
+            0
+        },
+        "Monte Carlo",
+    );
+    let solution = method.solve(&problem, &mut |p| bar.set(p.done))?;
+    bar.finish();
+    for approximation in &solution.exactness.approximations {
+        if args.method != MethodName::Mc {
+            eprintln!("note: approximate: {approximation}");
+        }
     }
-    summary["at_t_end"] = serde_json::Value::Object(at_end);
+    let stats = &solution.statistics;
+    let mut summary = summary::problem(system, Some(&args.model));
+    summary["solution"] = serde_json::to_value(&solution)?;
+    summary["at_t_end"] = summary::at_t_end(system, stats);
+    let sobol = solution.pce.as_ref().map(|p| p.sobol_trajectory());
     let results = StudyResults {
         system,
         primary_label: label,
-        primary: &stats,
+        primary: stats,
         sobol: sobol.as_ref(),
         baseline: None,
         baseline_label: String::new(),
     };
     let written = study::write_all(&out, &results, &summary)
         .with_context(|| format!("writing outputs of {}", model.name))?;
+    let last = stats.len() - 1;
     let rows: Vec<Vec<String>> = system
         .state_names()
         .iter()

@@ -1,22 +1,37 @@
-//! Writing a study's outputs: the CSV tables, the JSON summary and the figures, for the launch
-//! study and for any model run (one path for every method).
+//! The outputs of each study, in one home: which tables (and their columns), which figures and
+//! which summary a launch study, a model run and a convergence study write. The command-line
+//! tool only parses arguments, runs the methods and calls these.
+//!
+//! | file | columns or content |
+//! |---|---|
+//! | `stats.csv` | `t,<state>_mean,<state>_std,...` at every recorded step |
+//! | `sobol.csv` | `t,state,input,first,total` (spectral methods) |
+//! | `mc_stats.csv` | as `stats.csv`, of the Monte Carlo baseline |
+//! | `discrepancy.csv` | `t,<state>,...`: percentage discrepancy of the means against the baseline |
+//! | `summary.json` | the run's summary (the serialised solutions and the problem) |
+//! | `stats.svg/png`, `sobol_total.*`, `discrepancy.*` | the figures |
 
-use anyhow::Context;
+pub mod convergence;
+
+use crate::csv::{CsvOut, format_f64, format_opt_f64};
+use crate::{Color, Figure, Panel, ReportError, Result, Scale, Series};
 use gpcsim::stats::{SobolTrajectory, Statistics};
 use gpcsim::system::System;
-use gpcsim_report::csv::{CsvOut, format_f64, format_opt_f64};
-use gpcsim_report::{Color, Figure, Panel, Scale, Series};
 use std::path::{Path, PathBuf};
 
 /// What a study computed.
 pub struct StudyResults<'a> {
+    /// The system studied (names, units).
     pub system: &'a System,
     /// Legend text of the primary method, e.g. `gPC, degree 4`.
     pub primary_label: String,
+    /// The primary method's statistics.
     pub primary: &'a Statistics,
+    /// Its Sobol' indices, for spectral methods.
     pub sobol: Option<&'a SobolTrajectory>,
     /// A Monte Carlo baseline to compare with.
     pub baseline: Option<&'a Statistics>,
+    /// Legend text of the baseline.
     pub baseline_label: String,
 }
 
@@ -34,7 +49,7 @@ pub fn write_stats_csv(
     path: &Path,
     system: &System,
     stats: &Statistics,
-) -> anyhow::Result<PathBuf> {
+) -> Result<PathBuf> {
     let mut header = vec!["t".to_string()];
     for s in &system.states {
         header.push(format!("{}_mean", s.name));
@@ -51,7 +66,7 @@ pub fn write_stats_csv(
         }
         out.row(&row)?;
     }
-    Ok(out.finish()?)
+    out.finish()
 }
 
 /// `t,state,input,first,total`
@@ -59,7 +74,7 @@ pub fn write_sobol_csv(
     path: &Path,
     system: &System,
     sobol: &SobolTrajectory,
-) -> anyhow::Result<PathBuf> {
+) -> Result<PathBuf> {
     let mut out = CsvOut::create(path, &["t", "state", "input", "first", "total"])?;
     for r in 0..sobol.times.len() {
         let t = format_f64(sobol.times[r]);
@@ -75,7 +90,7 @@ pub fn write_sobol_csv(
             }
         }
     }
-    Ok(out.finish()?)
+    out.finish()
 }
 
 /// `t,<state>,...`: percentage discrepancy of the means, empty where the baseline mean is 0.
@@ -84,7 +99,7 @@ pub fn write_discrepancy_csv(
     system: &System,
     primary: &Statistics,
     baseline: &Statistics,
-) -> anyhow::Result<PathBuf> {
+) -> Result<PathBuf> {
     let mut header = vec!["t".to_string()];
     header.extend(system.states.iter().map(|s| s.name.clone()));
     let mut out = CsvOut::create(path, &header)?;
@@ -97,7 +112,7 @@ pub fn write_discrepancy_csv(
         }
         out.row(&row)?;
     }
-    Ok(out.finish()?)
+    out.finish()
 }
 
 /// Mean ± 2σ of each state over time, the baseline's band overlaid (the paper's Fig. 2).
@@ -255,9 +270,11 @@ pub fn write_all(
     dir: &Path,
     results: &StudyResults,
     summary: &serde_json::Value,
-) -> anyhow::Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("cannot create output directory {}", dir.display()))?;
+) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|source| ReportError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
     let system = results.system;
     let mut written = vec![write_stats_csv(
         &dir.join("stats.csv"),
@@ -276,7 +293,7 @@ pub fn write_all(
             b,
         )?);
     }
-    gpcsim_report::json::write_json_atomic(&dir.join("summary.json"), summary)?;
+    crate::json::write_json_atomic(&dir.join("summary.json"), summary)?;
     written.push(dir.join("summary.json"));
     written.extend(stats_figure(results).save(&dir.join("stats"))?);
     if let Some(b) = results.baseline {
