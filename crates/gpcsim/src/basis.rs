@@ -1,16 +1,37 @@
-//! Multi-index bases of tensor-product orthonormal polynomials
-//! $\Phi_\alpha(\xi) = \prod_d \varphi^{(d)}_{\alpha_d}(\xi_d)$.
+//! Multi-index bases of tensor-product orthonormal polynomials.
 //!
-//! **Total degree** $p$ in $n$ dimensions keeps $|\alpha| = \sum_d \alpha_d \le p$; its size is
-//! $M = \binom{n+p}{n} = (n+p)!/(n!\,p!)$. **Hyperbolic** ($q$-norm) truncation keeps
-//! $\big(\sum_d \alpha_d^q\big)^{1/q} \le p$ for $0 < q \le 1$ ($q = 1$ is total degree).
+//! A term is a multi-index α = (α₁, …, αₙ), one degree per input dimension, and stands for the
+//! product of the one-dimensional orthonormal polynomials `φ⁽ᵈ⁾` of each dimension's family (see
+//! [`crate::family`]):
+//!
+//! ```text
+//! Φ_α(ξ) = ∏_{d=1..n} φ⁽ᵈ⁾_{α_d}(ξ_d)
+//! ```
+//!
+//! **Total degree** p in n dimensions keeps |α| = α₁ + … + αₙ ≤ p; its size (see
+//! [`total_degree_size`]) is
+//!
+//! ```text
+//! M = C(n+p, n) = (n+p)! / (n! p!)
+//! ```
+//!
+//! **Hyperbolic** (q-norm) truncation keeps `(α₁^q + … + αₙ^q)^(1/q) ≤ p` for 0 < q ≤ 1
+//! (q = 1 is total degree); it drops high-order interactions first.
 //!
 //! **Order.** Graded: all multi-indices of degree 0, then all of degree 1, and so on. Within one
-//! degree the order is *lexicographic, descending*: $\alpha$ comes before $\beta$ when at the
-//! first differing dimension $\alpha_d > \beta_d$. In two dimensions of degree 2:
-//! `[0,0], [1,0], [0,1], [2,0], [1,1], [0,2]`. Index 0 is the constant, indices $1..=n$ are the
-//! linear terms $\xi_1, \dots, \xi_n$. So a total-degree basis of degree $p$ is a prefix of the
-//! one of degree $p+1$, which lets products be projected onto a larger basis and truncated.
+//! degree the order is *lexicographic, descending*: α comes before β when, at the first
+//! dimension d where they differ, `α_d > β_d`. In two dimensions of degree 2:
+//! `[0,0], [1,0], [0,1], [2,0], [1,1], [0,2]`. Index 0 is the constant, indices `1..=n` are the
+//! linear terms ξ₁, …, ξₙ. So a total-degree basis of degree p is a prefix of the one of degree
+//! p + 1, which lets products be projected onto a larger basis and truncated.
+//!
+//! ```
+//! use gpcsim::basis::Basis;
+//! let b = Basis::total_degree(2, 2).unwrap();
+//! let order: Vec<Vec<u16>> = b.iter().map(<[u16]>::to_vec).collect();
+//! assert_eq!(order, [[0, 0], [1, 0], [0, 1], [2, 0], [1, 1], [0, 2]]);
+//! assert_eq!(b.index_of(&[1, 1]), Some(4));
+//! ```
 //!
 //! ## Reference
 //! G. Blatman, B. Sudret, *Adaptive sparse polynomial chaos expansion based on least angle
@@ -20,35 +41,64 @@ use std::collections::HashMap;
 
 /// Why a basis was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum BasisError {
+    /// The basis was asked for zero dimensions.
     #[error("a basis needs at least one dimension")]
     ZeroDimensions,
+    /// The exponent of a hyperbolic truncation is outside `(0, 1]` (or NaN).
     #[error("q must lie in (0, 1], got {q}")]
-    InvalidQ { q: f64 },
+    InvalidQ {
+        /// The exponent given.
+        q: f64,
+    },
+    /// The total-degree size C(n+p, n) of the request, which bounds every truncation of that
+    /// degree, is above the limit ([`Basis::DEFAULT_LIMIT`] unless given to
+    /// [`Basis::with_limit`]).
     #[error(
         "basis of {dims} dimensions and degree {degree} has {size} terms, above the limit of {limit}"
     )]
     TooLarge {
+        /// Number of dimensions n requested.
         dims: usize,
+        /// Degree p requested.
         degree: usize,
+        /// Number of terms of the total-degree basis, [`total_degree_size`]`(dims, degree)`.
         size: u128,
+        /// The limit on the number of terms.
         limit: usize,
     },
+    /// The degree is above [`Basis::MAX_DEGREE`].
     #[error("degree {degree} is above the supported maximum {max}")]
-    DegreeTooHigh { degree: usize, max: usize },
+    DegreeTooHigh {
+        /// Degree requested.
+        degree: usize,
+        /// The maximum, [`Basis::MAX_DEGREE`].
+        max: usize,
+    },
 }
 
 /// How multi-indices are truncated.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Truncation {
+    /// Keep every multi-index of total degree |α| = α₁ + … + αₙ ≤ p.
     TotalDegree,
-    /// $q$-norm with $0 < q < 1$.
+    /// Keep the multi-indices with q-norm `(α₁^q + … + αₙ^q)^(1/q) ≤ p`.
+    ///
+    /// [`Basis::with_limit`] accepts 0 < q ≤ 1 (q = 1 keeps the total-degree terms, looked up
+    /// by hashing); [`Basis::hyperbolic`] turns q = 1 into [`Truncation::TotalDegree`].
     Hyperbolic {
+        /// The exponent q, in `(0, 1]`.
         q: f64,
     },
 }
 
-/// A multi-index basis in graded, within-degree lexicographic-descending order.
+/// A multi-index basis in graded, within-degree lexicographic-descending order (see the
+/// [module documentation](self)).
+///
+/// Built by [`Basis::total_degree`], [`Basis::hyperbolic`] or [`Basis::with_limit`]. Term `i`
+/// has the multi-index [`Basis::multi_index`]`(i)`, and [`Basis::index_of`] inverts it: by
+/// combinatorial ranking in O(n) for total-degree bases, by a hash map for hyperbolic ones.
 #[derive(Debug, Clone)]
 pub struct Basis {
     dims: usize,
@@ -64,14 +114,25 @@ pub struct Basis {
 #[derive(Debug, Clone)]
 enum Lookup {
     /// Combinatorial ranking: `compositions[r][m]` = number of ways to write at most r as m
-    /// ordered parts, i.e. $\sum_{x \le r}\binom{x+m-1}{m-1} = \binom{r+m}{m}$.
+    /// ordered parts, i.e. `Σ_{x ≤ r} C(x+m−1, m−1) = C(r+m, m)`.
     Ranked {
         compositions: Vec<Vec<usize>>,
     },
     Map(HashMap<Box<[u16]>, usize>),
 }
 
-/// $\binom{n+p}{n}$ in 128-bit arithmetic, saturating.
+/// Size C(n+p, n) = (n+p)! / (n! p!) of the total-degree basis of degree p = `degree` in
+/// n = `dims` dimensions.
+///
+/// Computed in 128-bit arithmetic that saturates instead of overflowing: a size too large for
+/// `u128` comes out as a huge value (at least `u128::MAX / dims`), never as a wrapped small one.
+///
+/// ```
+/// use gpcsim::basis::total_degree_size;
+/// assert_eq!(total_degree_size(4, 4), 70); // C(8, 4)
+/// assert_eq!(total_degree_size(10, 4), 1001); // C(14, 4)
+/// assert_eq!(total_degree_size(3, 0), 1); // the constant alone
+/// ```
 pub fn total_degree_size(dims: usize, degree: usize) -> u128 {
     let mut r: u128 = 1;
     for k in 1..=dims as u128 {
@@ -81,12 +142,18 @@ pub fn total_degree_size(dims: usize, degree: usize) -> u128 {
 }
 
 impl Basis {
-    /// Refuses bases with more terms than this unless built with [`Basis::with_limit`].
+    /// Largest number of terms [`Basis::total_degree`] and [`Basis::hyperbolic`] accept;
+    /// [`Basis::with_limit`] takes any limit.
     pub const DEFAULT_LIMIT: usize = 200_000;
-    /// Degrees are stored in 16 bits; practical degrees are far below.
+    /// Largest supported degree. Degrees are stored in 16 bits; practical degrees are far below.
     pub const MAX_DEGREE: usize = 1000;
 
-    /// Total-degree basis of degree `degree` in `dims` dimensions.
+    /// Total-degree basis of degree `degree` in `dims` dimensions: all multi-indices with
+    /// |α| ≤ `degree`, C(n+p, n) terms.
+    ///
+    /// # Errors
+    ///
+    /// As [`Basis::with_limit`] with [`Basis::DEFAULT_LIMIT`].
     ///
     /// ```
     /// use gpcsim::basis::Basis;
@@ -100,7 +167,22 @@ impl Basis {
         Self::with_limit(dims, degree, Truncation::TotalDegree, Self::DEFAULT_LIMIT)
     }
 
-    /// Hyperbolic ($q$-norm) basis.
+    /// Hyperbolic (q-norm) basis: the multi-indices with `(α₁^q + … + αₙ^q)^(1/q) ≤ degree`,
+    /// in the same order as [`Basis::total_degree`]. q = 1 gives the total-degree basis.
+    ///
+    /// # Errors
+    ///
+    /// [`BasisError::InvalidQ`] unless 0 < q ≤ 1; otherwise as [`Basis::with_limit`] with
+    /// [`Basis::DEFAULT_LIMIT`] (the limit applies to the total-degree size).
+    ///
+    /// ```
+    /// use gpcsim::basis::Basis;
+    /// let b = Basis::hyperbolic(2, 4, 0.5).unwrap();
+    /// // (√α₁ + √α₂)² ≤ 4 keeps [1, 1], [3, 0], [4, 0] but drops [2, 1], [2, 2], [3, 1], ...
+    /// assert_eq!(b.len(), 10); // of the 15 total-degree terms
+    /// assert_eq!(b.index_of(&[1, 1]), Some(4));
+    /// assert_eq!(b.index_of(&[2, 1]), None);
+    /// ```
     pub fn hyperbolic(dims: usize, degree: usize, q: f64) -> Result<Self, BasisError> {
         let truncation = if q == 1.0 {
             Truncation::TotalDegree
@@ -110,7 +192,28 @@ impl Basis {
         Self::with_limit(dims, degree, truncation, Self::DEFAULT_LIMIT)
     }
 
-    /// Any truncation, with an explicit size limit (checked before anything is allocated).
+    /// A basis of any truncation, with an explicit limit on the number of terms.
+    ///
+    /// The limit is checked against the total-degree size [`total_degree_size`]`(dims, degree)`,
+    /// which bounds every truncation of that degree, before anything is allocated; so a
+    /// hyperbolic basis is refused when that bound is above `limit`, even if it would itself be
+    /// smaller.
+    ///
+    /// # Errors
+    ///
+    /// * [`BasisError::ZeroDimensions`] if `dims == 0`;
+    /// * [`BasisError::DegreeTooHigh`] if `degree > Basis::MAX_DEGREE`;
+    /// * [`BasisError::InvalidQ`] for [`Truncation::Hyperbolic`] unless 0 < q ≤ 1;
+    /// * [`BasisError::TooLarge`] if the total-degree size is above `limit`.
+    ///
+    /// ```
+    /// use gpcsim::basis::{Basis, BasisError, Truncation};
+    /// let err = Basis::with_limit(10, 4, Truncation::TotalDegree, 1000).unwrap_err();
+    /// assert_eq!(
+    ///     err,
+    ///     BasisError::TooLarge { dims: 10, degree: 4, size: 1001, limit: 1000 }
+    /// );
+    /// ```
     pub fn with_limit(
         dims: usize,
         degree: usize,
@@ -181,23 +284,32 @@ impl Basis {
         })
     }
 
+    /// Number of dimensions n (uncertain inputs).
     pub fn dims(&self) -> usize {
         self.dims
     }
+    /// The degree p: the largest total degree of a term.
     pub fn degree(&self) -> usize {
         self.degree
     }
+    /// The truncation rule the basis was built with.
     pub fn truncation(&self) -> Truncation {
         self.truncation
     }
-    /// Number of terms $M$.
+    /// Number of terms M.
     pub fn len(&self) -> usize {
         self.indices.len() / self.dims
     }
+    /// Whether the basis has no terms; never the case for a built basis, which always holds
+    /// the constant term.
     pub fn is_empty(&self) -> bool {
         self.indices.is_empty()
     }
-    /// Multi-index of term `i`.
+    /// Multi-index of term `i`, one degree per dimension.
+    ///
+    /// # Panics
+    ///
+    /// If `i >= self.len()`.
     #[inline]
     pub fn multi_index(&self, i: usize) -> &[u16] {
         &self.indices[i * self.dims..(i + 1) * self.dims]
@@ -206,19 +318,27 @@ impl Basis {
     pub fn iter(&self) -> impl Iterator<Item = &[u16]> {
         self.indices.chunks(self.dims)
     }
-    /// Number of terms of total degree at most `g`.
+    /// Number of terms of total degree at most `g` (all of them when `g >= self.degree()`).
+    /// Because of the graded order these are the first terms of the basis.
     pub fn len_up_to_degree(&self, g: usize) -> usize {
         self.degree_start[(g + 1).min(self.degree + 1)]
     }
-    /// Total degree of term `i`.
+    /// Total degree |α| of term `i`.
+    ///
+    /// # Panics
+    ///
+    /// If `i >= self.len()`.
     pub fn term_degree(&self, i: usize) -> usize {
         self.multi_index(i).iter().map(|&a| a as usize).sum()
     }
 
-    /// For total-degree bases, the ranking tables: `(compositions, degree_start)` with
-    /// `compositions[r][m]` the number of compositions of at most `r` into `m` parts; the index
-    /// of $\alpha$ is `degree_start[|α|]` plus, for each `d < dims-1` with suffix sum
-    /// $s = \sum_{d' > d}\alpha_{d'} > 0$, `compositions[s-1][dims-d-1]`.
+    /// For total-degree bases, the ranking tables `(compositions, degree_start)`; `None` for
+    /// hyperbolic bases, which are looked up by hashing.
+    ///
+    /// `compositions[r][m]` is the number of compositions of at most `r` into `m` parts,
+    /// C(r+m, m), and terms of degree g are `degree_start[g]..degree_start[g+1]`. The index of α
+    /// is `degree_start[|α|]` plus, for each `d < dims-1` with suffix sum
+    /// `s = Σ_{d' > d} α_{d'} > 0`, `compositions[s-1][dims-d-1]`.
     pub fn ranking(&self) -> Option<(&[Vec<usize>], &[usize])> {
         match &self.lookup {
             Lookup::Ranked { compositions } => Some((compositions, &self.degree_start)),
@@ -226,7 +346,8 @@ impl Basis {
         }
     }
 
-    /// Position of a multi-index, or `None` if it is not in the basis.
+    /// Position of a multi-index, or `None` if it is not in the basis (or has the wrong
+    /// number of dimensions).
     pub fn index_of(&self, alpha: &[u16]) -> Option<usize> {
         if alpha.len() != self.dims {
             return None;

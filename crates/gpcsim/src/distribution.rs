@@ -1,16 +1,25 @@
 //! Distributions of independent uncertain inputs and their Askey families.
 //!
-//! Each distribution is an affine image of a *standard variable* $\xi$ whose density is the
-//! weight of one Askey family (Xiu & Karniadakis 2002, Table 4.1):
+//! Each distribution is an affine image x = a + b ξ of a *standard variable* ξ whose density is
+//! the weight of one Askey family (Xiu & Karniadakis 2002, Table 4.1):
 //!
-//! | distribution | standard variable $\xi$ | map $x = a + b\,\xi$ | family |
+//! | distribution | standard variable ξ | map x = a + b ξ | family |
 //! |---|---|---|---|
-//! | Normal$(\mu, \sigma)$ | $N(0,1)$ | $x = \mu + \sigma \xi$ | probabilists' Hermite |
-//! | Uniform$(l, h)$ | $U(-1, 1)$ | $x = \tfrac{l+h}{2} + \tfrac{h-l}{2}\xi$ | Legendre |
-//! | Gamma$(k, \theta)$ | Gamma$(k, 1)$ | $x = \theta \xi$ | Laguerre, $\alpha = k - 1$ |
-//! | Beta$(\alpha, \beta, l, h)$ | density $\propto (1-\xi)^{\beta-1}(1+\xi)^{\alpha-1}$ on $[-1,1]$ | $x = \tfrac{l+h}{2} + \tfrac{h-l}{2}\xi$ | Jacobi, $a = \beta-1,\ b = \alpha-1$ |
+//! | Normal(μ, σ) | N(0, 1) | x = μ + σ ξ | probabilists' Hermite |
+//! | Uniform(l, h) | U(−1, 1) | x = (l + h)/2 + (h − l)/2 · ξ | Legendre |
+//! | Gamma(k, θ) | Gamma(k, 1) | x = θ ξ | Laguerre, α = k − 1 |
+//! | Beta(α, β, l, h) | density ∝ (1 − ξ)ᵝ⁻¹ (1 + ξ)ᵅ⁻¹ on `[−1, 1]` | x = (l + h)/2 + (h − l)/2 · ξ | Jacobi, a = β − 1, b = α − 1 |
 //!
-//! Beta$(\alpha, \beta, l, h)$ has density $\propto (x-l)^{\alpha-1}(h-x)^{\beta-1}$ on $[l, h]$.
+//! Beta(α, β, l, h) has density ∝ (x − l)ᵅ⁻¹ (h − x)ᵝ⁻¹ on `[l, h]`.
+//!
+//! ```
+//! use gpcsim::distribution::{Distribution, Gamma};
+//! use gpcsim::family::Family;
+//! let d: Distribution = Gamma::new(2.0, 3.0).unwrap().into();
+//! assert_eq!(d.family(), Family::Laguerre { alpha: 1.0 });
+//! assert_eq!(d.affine_map(), (0.0, 3.0)); // x = 3 ξ
+//! assert_eq!((d.mean(), d.variance()), (6.0, 18.0)); // k θ, k θ²
+//! ```
 //!
 //! ## Reference
 //! D. Xiu, G. E. Karniadakis, *The Wiener–Askey polynomial chaos for stochastic differential
@@ -23,21 +32,57 @@ use statrs::distribution::{Continuous, ContinuousCDF};
 
 /// Why a distribution's parameters were refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum DistributionError {
+    /// A parameter is NaN or infinite.
     #[error("parameter {name} = {value} is not a finite number")]
-    NotFinite { name: &'static str, value: f64 },
+    NotFinite {
+        /// The parameter's name: `"mean"`, `"std"`, `"low"`, `"high"`, `"shape"`, `"scale"`,
+        /// `"alpha"` or `"beta"`.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// The standard deviation of a normal distribution is ≤ 0.
     #[error("standard deviation must be > 0, got {std}")]
-    NonPositiveStd { std: f64 },
+    NonPositiveStd {
+        /// The standard deviation given.
+        std: f64,
+    },
+    /// `low >= high` for a uniform or beta distribution.
     #[error("low must be < high, got low = {low}, high = {high}")]
-    EmptyInterval { low: f64, high: f64 },
+    EmptyInterval {
+        /// The lower end given.
+        low: f64,
+        /// The upper end given.
+        high: f64,
+    },
+    /// The shape of a gamma distribution is ≤ 0.
     #[error("gamma shape must be > 0, got {shape}")]
-    NonPositiveShape { shape: f64 },
+    NonPositiveShape {
+        /// The shape given.
+        shape: f64,
+    },
+    /// The scale of a gamma distribution is ≤ 0.
     #[error("gamma scale must be > 0, got {scale}")]
-    NonPositiveScale { scale: f64 },
+    NonPositiveScale {
+        /// The scale given.
+        scale: f64,
+    },
+    /// A shape parameter of a beta distribution is ≤ 0.
     #[error("beta parameters must be > 0, got alpha = {alpha}, beta = {beta}")]
-    NonPositiveBetaParameter { alpha: f64, beta: f64 },
+    NonPositiveBetaParameter {
+        /// The shape α given.
+        alpha: f64,
+        /// The shape β given.
+        beta: f64,
+    },
+    /// [`Distribution::inverse_cdf`] was given a probability outside `[0, 1]` (or NaN).
     #[error("probability must lie in [0, 1], got {p}")]
-    ProbabilityOutOfRange { p: f64 },
+    ProbabilityOutOfRange {
+        /// The probability given.
+        p: f64,
+    },
 }
 
 fn finite(name: &'static str, value: f64) -> Result<f64, DistributionError> {
@@ -48,7 +93,7 @@ fn finite(name: &'static str, value: f64) -> Result<f64, DistributionError> {
     }
 }
 
-/// Normal distribution $N(\mu, \sigma^2)$.
+/// Normal distribution N(μ, σ²) with mean μ and standard deviation σ.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Normal {
     mean: f64,
@@ -56,7 +101,11 @@ pub struct Normal {
 }
 
 impl Normal {
-    /// A normal distribution; `std` must be finite and positive.
+    /// A normal distribution; `mean` must be finite, `std` finite and positive.
+    ///
+    /// # Errors
+    ///
+    /// [`DistributionError::NotFinite`] or [`DistributionError::NonPositiveStd`].
     ///
     /// ```
     /// use gpcsim::distribution::{Normal, DistributionError};
@@ -71,15 +120,17 @@ impl Normal {
         }
         Ok(Self { mean, std })
     }
+    /// The mean μ.
     pub fn mean(&self) -> f64 {
         self.mean
     }
+    /// The standard deviation σ > 0.
     pub fn std(&self) -> f64 {
         self.std
     }
 }
 
-/// Uniform distribution on $[l, h]$.
+/// Uniform distribution on `[l, h]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Uniform {
     low: f64,
@@ -88,6 +139,19 @@ pub struct Uniform {
 
 impl Uniform {
     /// A uniform distribution; requires `low < high`, both finite.
+    ///
+    /// # Errors
+    ///
+    /// [`DistributionError::NotFinite`] or [`DistributionError::EmptyInterval`].
+    ///
+    /// ```
+    /// use gpcsim::distribution::{DistributionError, Uniform};
+    /// assert_eq!(Uniform::new(2.0, 6.0).unwrap().high(), 6.0);
+    /// assert_eq!(
+    ///     Uniform::new(1.0, 1.0),
+    ///     Err(DistributionError::EmptyInterval { low: 1.0, high: 1.0 })
+    /// );
+    /// ```
     pub fn new(low: f64, high: f64) -> Result<Self, DistributionError> {
         let low = finite("low", low)?;
         let high = finite("high", high)?;
@@ -96,15 +160,18 @@ impl Uniform {
         }
         Ok(Self { low, high })
     }
+    /// The lower end l.
     pub fn low(&self) -> f64 {
         self.low
     }
+    /// The upper end h.
     pub fn high(&self) -> f64 {
         self.high
     }
 }
 
-/// Gamma distribution with shape $k$ and scale $\theta$: density $\propto x^{k-1} e^{-x/\theta}$.
+/// Gamma distribution with shape k and scale θ: density ∝ `x^(k−1) e^(−x/θ)` for x > 0; mean
+/// k θ, variance k θ².
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gamma {
     shape: f64,
@@ -112,7 +179,12 @@ pub struct Gamma {
 }
 
 impl Gamma {
-    /// A gamma distribution; requires `shape > 0` and `scale > 0`.
+    /// A gamma distribution; requires `shape > 0` and `scale > 0`, both finite.
+    ///
+    /// # Errors
+    ///
+    /// [`DistributionError::NotFinite`], [`DistributionError::NonPositiveShape`] or
+    /// [`DistributionError::NonPositiveScale`].
     pub fn new(shape: f64, scale: f64) -> Result<Self, DistributionError> {
         let shape = finite("shape", shape)?;
         let scale = finite("scale", scale)?;
@@ -124,15 +196,17 @@ impl Gamma {
         }
         Ok(Self { shape, scale })
     }
+    /// The shape k.
     pub fn shape(&self) -> f64 {
         self.shape
     }
+    /// The scale θ.
     pub fn scale(&self) -> f64 {
         self.scale
     }
 }
 
-/// Beta distribution on $[l, h]$: density $\propto (x-l)^{\alpha-1}(h-x)^{\beta-1}$.
+/// Beta distribution on `[l, h]`: density ∝ (x − l)ᵅ⁻¹ (h − x)ᵝ⁻¹.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Beta {
     alpha: f64,
@@ -142,7 +216,20 @@ pub struct Beta {
 }
 
 impl Beta {
-    /// A beta distribution; requires `alpha > 0`, `beta > 0` and `low < high`.
+    /// A beta distribution; requires `alpha > 0`, `beta > 0` and `low < high`, all finite.
+    ///
+    /// # Errors
+    ///
+    /// [`DistributionError::NotFinite`], [`DistributionError::NonPositiveBetaParameter`] or
+    /// [`DistributionError::EmptyInterval`].
+    ///
+    /// ```
+    /// use gpcsim::distribution::{Beta, Distribution};
+    /// use gpcsim::family::Family;
+    /// let d: Distribution = Beta::new(2.0, 3.0, -1.0, 4.0).unwrap().into();
+    /// assert_eq!(d.family(), Family::Jacobi { a: 2.0, b: 1.0 });
+    /// assert_eq!(d.mean(), 1.0); // l + (h − l) α / (α + β)
+    /// ```
     pub fn new(alpha: f64, beta: f64, low: f64, high: f64) -> Result<Self, DistributionError> {
         let alpha = finite("alpha", alpha)?;
         let beta = finite("beta", beta)?;
@@ -161,26 +248,49 @@ impl Beta {
             high,
         })
     }
+    /// The shape α (exponent of x − l, plus one).
     pub fn alpha(&self) -> f64 {
         self.alpha
     }
+    /// The shape β (exponent of h − x, plus one).
     pub fn beta(&self) -> f64 {
         self.beta
     }
+    /// The lower end l.
     pub fn low(&self) -> f64 {
         self.low
     }
+    /// The upper end h.
     pub fn high(&self) -> f64 {
         self.high
     }
 }
 
-/// An independent uncertain input.
+/// An independent uncertain input: one of the distributions of the Wiener–Askey scheme (see the
+/// [module documentation](self)).
+///
+/// Build one from a validated parameter struct with `From`/`into()`.
+///
+/// ```
+/// use gpcsim::distribution::{Distribution, Uniform};
+/// use gpcsim::family::Family;
+/// let d: Distribution = Uniform::new(2.0, 6.0).unwrap().into();
+/// assert_eq!(d.family(), Family::Legendre);
+/// assert_eq!(d.affine_map(), (4.0, 2.0)); // x = 4 + 2 ξ
+/// assert_eq!(d.from_standard(0.5), 5.0);
+/// assert_eq!(d.to_standard(3.0), -0.5);
+/// assert_eq!(d.inverse_cdf(0.25).unwrap(), 3.0);
+/// assert_eq!(d.describe(), "uniform(low=2, high=6)");
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Distribution {
+    /// Normal; standard variable N(0, 1), Hermite polynomials.
     Normal(Normal),
+    /// Uniform; standard variable U(−1, 1), Legendre polynomials.
     Uniform(Uniform),
+    /// Gamma; standard variable Gamma(k, 1), Laguerre polynomials.
     Gamma(Gamma),
+    /// Beta; standard variable on `[−1, 1]`, Jacobi polynomials.
     Beta(Beta),
 }
 
@@ -206,7 +316,9 @@ impl From<Beta> for Distribution {
 }
 
 impl Distribution {
-    /// The Askey family orthogonal with respect to the law of the standard variable.
+    /// The Askey family orthogonal with respect to the law of the standard variable: Hermite,
+    /// Legendre, Laguerre with α = k − 1 for Gamma(k, θ), Jacobi with a = β − 1, b = α − 1 for
+    /// Beta(α, β, l, h).
     pub fn family(&self) -> Family {
         match self {
             Distribution::Normal(_) => Family::Hermite,
@@ -221,7 +333,7 @@ impl Distribution {
         }
     }
 
-    /// `(shift, scale)` of the affine map $x = \text{shift} + \text{scale}\cdot\xi$.
+    /// `(shift, scale)` of the affine map x = shift + scale · ξ from the standard variable.
     pub fn affine_map(&self) -> (f64, f64) {
         match self {
             Distribution::Normal(n) => (n.mean, n.std),
@@ -231,19 +343,19 @@ impl Distribution {
         }
     }
 
-    /// The input value for a value of the standard variable.
+    /// The input value x = shift + scale · ξ for a value ξ of the standard variable.
     pub fn from_standard(&self, xi: f64) -> f64 {
         let (shift, scale) = self.affine_map();
         shift + scale * xi
     }
 
-    /// The standard variable for an input value.
+    /// The standard variable ξ = (x − shift) / scale for an input value x.
     pub fn to_standard(&self, x: f64) -> f64 {
         let (shift, scale) = self.affine_map();
         (x - shift) / scale
     }
 
-    /// $E[X]$.
+    /// The mean `E[X]`.
     pub fn mean(&self) -> f64 {
         match self {
             Distribution::Normal(n) => n.mean,
@@ -253,7 +365,7 @@ impl Distribution {
         }
     }
 
-    /// $\operatorname{Var}[X]$.
+    /// The variance `Var[X]`.
     pub fn variance(&self) -> f64 {
         match self {
             Distribution::Normal(n) => n.std * n.std,
@@ -266,7 +378,7 @@ impl Distribution {
         }
     }
 
-    /// Probability density at `x`.
+    /// Probability density at `x` (zero outside the support).
     pub fn pdf(&self, x: f64) -> f64 {
         match self {
             Distribution::Normal(n) => statrs_normal(n).pdf(x),
@@ -290,7 +402,7 @@ impl Distribution {
         }
     }
 
-    /// Cumulative distribution function at `x`.
+    /// Cumulative distribution function P(X ≤ x).
     pub fn cdf(&self, x: f64) -> f64 {
         match self {
             Distribution::Normal(n) => statrs_normal(n).cdf(x),
@@ -303,7 +415,11 @@ impl Distribution {
         }
     }
 
-    /// Inverse CDF (quantile) for `p` in $[0, 1]$, as Monte Carlo by inversion and QMC need it.
+    /// Inverse CDF (quantile) for `p` in `[0, 1]`, as Monte Carlo by inversion and QMC need it.
+    ///
+    /// # Errors
+    ///
+    /// [`DistributionError::ProbabilityOutOfRange`] if `p` is outside `[0, 1]` or NaN.
     pub fn inverse_cdf(&self, p: f64) -> Result<f64, DistributionError> {
         if !(0.0..=1.0).contains(&p) {
             return Err(DistributionError::ProbabilityOutOfRange { p });
@@ -316,7 +432,16 @@ impl Distribution {
         })
     }
 
-    /// One draw with a caller-supplied generator.
+    /// One draw with a caller-supplied generator; the same generator state gives the same draw.
+    ///
+    /// ```
+    /// use gpcsim::distribution::{Distribution, Uniform};
+    /// use rand::SeedableRng;
+    /// let d: Distribution = Uniform::new(2.0, 6.0).unwrap().into();
+    /// let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
+    /// let x = d.sample(&mut rng);
+    /// assert!((2.0..=6.0).contains(&x));
+    /// ```
     pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> f64 {
         match self {
             Distribution::Normal(n) => {

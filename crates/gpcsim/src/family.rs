@@ -1,21 +1,39 @@
 //! Orthogonal polynomial families, each defined by its three-term recurrence.
 //!
-//! A family is the monic recurrence of its probability measure $\mu$,
-//! $$\pi_{k+1}(x) = (x - \alpha_k)\,\pi_k(x) - \beta_k\,\pi_{k-1}(x),\qquad \pi_0 = 1,\ \pi_{-1} = 0,$$
-//! with $\beta_0 = \mu(\mathbb R) = 1$. The orthonormal polynomials $\varphi_k = \pi_k/\|\pi_k\|$
-//! follow from it without any monomial coefficient:
-//! $$\sqrt{\beta_{k+1}}\,\varphi_{k+1}(x) = (x - \alpha_k)\,\varphi_k(x) - \sqrt{\beta_k}\,\varphi_{k-1}(x),$$
-//! and $\|\pi_k\|^2 = \beta_0\beta_1\cdots\beta_k$.
+//! A family is the monic recurrence of its probability measure μ,
 //!
-//! | family | measure | $\alpha_k$ | $\beta_k$ ($k \ge 1$) |
+//! ```text
+//! π_{k+1}(x) = (x − α_k) π_k(x) − β_k π_{k−1}(x),      π_0 = 1,  π_{−1} = 0,
+//! ```
+//!
+//! with β₀ = μ(ℝ) = 1. The orthonormal polynomials φₖ = πₖ / ‖πₖ‖ follow from it without any
+//! monomial coefficient:
+//!
+//! ```text
+//! √β_{k+1} φ_{k+1}(x) = (x − α_k) φ_k(x) − √β_k φ_{k−1}(x),
+//! ```
+//!
+//! and ‖πₖ‖² = β₀ β₁ ⋯ βₖ.
+//!
+//! | family | measure | αₖ | βₖ (k ≥ 1) |
 //! |---|---|---|---|
-//! | Hermite (probabilists') | $N(0,1)$ | $0$ | $k$ |
-//! | Legendre | $U(-1,1)$ | $0$ | $k^2/(4k^2-1)$ |
-//! | Laguerre$(\alpha)$ | Gamma$(\alpha+1, 1)$ | $2k+\alpha+1$ | $k(k+\alpha)$ |
-//! | Jacobi$(a,b)$ | $\propto(1-x)^a(1+x)^b$ on $[-1,1]$ | $\frac{b^2-a^2}{(2k+a+b)(2k+a+b+2)}$ | $\frac{4k(k+a)(k+b)(k+a+b)}{(2k+a+b)^2(2k+a+b+1)(2k+a+b-1)}$ |
+//! | Hermite (probabilists') | N(0, 1) | 0 | k |
+//! | Legendre | U(−1, 1) | 0 | k² / (4k² − 1) |
+//! | Laguerre(α) | Gamma(α + 1, 1) | 2k + α + 1 | k (k + α) |
+//! | Jacobi(a, b) | ∝ (1 − x)ᵃ (1 + x)ᵇ on `[−1, 1]` | (b² − a²) / ((2k+a+b) (2k+a+b+2)) | 4k (k+a) (k+b) (k+a+b) / ((2k+a+b)² (2k+a+b+1) (2k+a+b−1)) |
 //!
-//! A family is *symmetric* when every $\alpha_k$ is zero: then $\varphi_k(-x) = (-1)^k\varphi_k(x)$,
-//! which gives the parity rule used to exclude zeros of Galerkin tensors by structure.
+//! For Jacobi, α₀ = (b − a) / (a + b + 2) and β₁ = 4 (a+1) (b+1) / ((a+b+2)² (a+b+3)), the
+//! limits of the general formulas where they read 0/0 (a + b = 0 and a + b = −1).
+//!
+//! A family is *symmetric* when every αₖ is zero: then φₖ(−x) = (−1)ᵏ φₖ(x), which gives the
+//! parity rule used to exclude zeros of Galerkin tensors by structure.
+//!
+//! ```
+//! use gpcsim::family::Family;
+//! // Legendre: β₁ = 1/3, so φ₁(x) = √3 x.
+//! let phi = Family::Legendre.orthonormal(0.5, 1);
+//! assert!((phi[1] - 0.5 * 3f64.sqrt()).abs() < 1e-15);
+//! ```
 //!
 //! ## Reference
 //! W. Gautschi, *Orthogonal Polynomials: Computation and Approximation*, Oxford 2004, Table 1.1.
@@ -23,34 +41,72 @@
 /// An Askey family of orthogonal polynomials over its probability measure.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Family {
-    /// Probabilists' Hermite $He_k$, orthogonal for $N(0, 1)$.
+    /// Probabilists' Hermite polynomials Heₖ, orthogonal for N(0, 1).
     Hermite,
-    /// Legendre $P_k$, orthogonal for $U(-1, 1)$.
+    /// Legendre polynomials Pₖ, orthogonal for U(−1, 1).
     Legendre,
-    /// Generalized Laguerre $L^{(\alpha)}_k$, orthogonal for Gamma$(\alpha+1, 1)$; $\alpha > -1$.
-    Laguerre { alpha: f64 },
-    /// Jacobi $P^{(a,b)}_k$, orthogonal for the weight $(1-x)^a(1+x)^b$ on $[-1,1]$; $a, b > -1$.
-    Jacobi { a: f64, b: f64 },
+    /// Generalized Laguerre polynomials L⁽ᵅ⁾ₖ, orthogonal for Gamma(α + 1, 1); α > −1.
+    ///
+    /// Build it with [`Family::laguerre`], which checks the parameter.
+    Laguerre {
+        /// The parameter α > −1 (the Gamma shape minus one).
+        alpha: f64,
+    },
+    /// Jacobi polynomials `P^(a,b)_k`, orthogonal for the weight (1 − x)ᵃ (1 + x)ᵇ on `[−1, 1]`;
+    /// a, b > −1.
+    ///
+    /// Build it with [`Family::jacobi`], which checks the parameters.
+    Jacobi {
+        /// Exponent a > −1 of (1 − x).
+        a: f64,
+        /// Exponent b > −1 of (1 + x).
+        b: f64,
+    },
 }
 
 /// Why a family's parameters were refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum FamilyError {
+    /// The Laguerre parameter α is not finite or not > −1.
     #[error("Laguerre alpha must be finite and > -1, got {alpha}")]
-    LaguerreAlpha { alpha: f64 },
+    LaguerreAlpha {
+        /// The parameter given.
+        alpha: f64,
+    },
+    /// A Jacobi parameter is not finite or not > −1.
     #[error("Jacobi parameters must be finite and > -1, got a = {a}, b = {b}")]
-    JacobiParameters { a: f64, b: f64 },
+    JacobiParameters {
+        /// The exponent a given.
+        a: f64,
+        /// The exponent b given.
+        b: f64,
+    },
 }
 
-/// Monic recurrence coefficients $\alpha_0..\alpha_{n-1}$ and $\beta_0..\beta_{n-1}$.
+/// Monic recurrence coefficients α₀, …, αₙ₋₁ and β₀, …, βₙ₋₁ (see the
+/// [module documentation](self)), as [`Family::recurrence`] returns them and
+/// [`golub_welsch`](crate::quadrature::golub_welsch) takes them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Recurrence {
+    /// αₖ for k = 0, …, n − 1.
     pub alpha: Vec<f64>,
+    /// βₖ for k = 0, …, n − 1; β₀ = 1 for a probability measure.
     pub beta: Vec<f64>,
 }
 
 impl Family {
     /// A generalized Laguerre family, validated.
+    ///
+    /// # Errors
+    ///
+    /// [`FamilyError::LaguerreAlpha`] unless `alpha` is finite and > −1.
+    ///
+    /// ```
+    /// use gpcsim::family::{Family, FamilyError};
+    /// assert_eq!(Family::laguerre(0.5), Ok(Family::Laguerre { alpha: 0.5 }));
+    /// assert_eq!(Family::laguerre(-1.0), Err(FamilyError::LaguerreAlpha { alpha: -1.0 }));
+    /// ```
     pub fn laguerre(alpha: f64) -> Result<Self, FamilyError> {
         if alpha.is_finite() && alpha > -1.0 {
             Ok(Family::Laguerre { alpha })
@@ -60,6 +116,10 @@ impl Family {
     }
 
     /// A Jacobi family, validated.
+    ///
+    /// # Errors
+    ///
+    /// [`FamilyError::JacobiParameters`] unless `a` and `b` are finite and > −1.
     pub fn jacobi(a: f64, b: f64) -> Result<Self, FamilyError> {
         if a.is_finite() && b.is_finite() && a > -1.0 && b > -1.0 {
             Ok(Family::Jacobi { a, b })
@@ -78,7 +138,7 @@ impl Family {
         }
     }
 
-    /// Recurrence coefficient $\alpha_k$.
+    /// Monic recurrence coefficient αₖ (see the table in the [module documentation](self)).
     pub fn alpha(&self, k: usize) -> f64 {
         let kf = k as f64;
         match *self {
@@ -95,7 +155,13 @@ impl Family {
         }
     }
 
-    /// Recurrence coefficient $\beta_k$; $\beta_0 = 1$ (probability measure).
+    /// Monic recurrence coefficient βₖ; β₀ = 1 (probability measure).
+    ///
+    /// ```
+    /// use gpcsim::family::Family;
+    /// assert_eq!(Family::Hermite.beta(3), 3.0);
+    /// assert!((Family::Legendre.beta(2) - 4.0 / 15.0).abs() < 1e-16);
+    /// ```
     pub fn beta(&self, k: usize) -> f64 {
         if k == 0 {
             return 1.0;
@@ -117,7 +183,14 @@ impl Family {
         }
     }
 
-    /// The first `n` recurrence coefficients.
+    /// The first `n` recurrence coefficients, α₀, …, αₙ₋₁ and β₀, …, βₙ₋₁.
+    ///
+    /// ```
+    /// use gpcsim::family::Family;
+    /// let r = Family::laguerre(0.0).unwrap().recurrence(3);
+    /// assert_eq!(r.alpha, [1.0, 3.0, 5.0]); // 2k + 1
+    /// assert_eq!(r.beta, [1.0, 1.0, 4.0]); // β₀ = 1, then k²
+    /// ```
     pub fn recurrence(&self, n: usize) -> Recurrence {
         Recurrence {
             alpha: (0..n).map(|k| self.alpha(k)).collect(),
@@ -125,7 +198,8 @@ impl Family {
         }
     }
 
-    /// True when all $\alpha_k = 0$, so that $\varphi_k$ has the parity of $k$.
+    /// True when all αₖ = 0 (Hermite, Legendre, and Jacobi with a = b), so that φₖ has the
+    /// parity of k: φₖ(−x) = (−1)ᵏ φₖ(x).
     pub fn is_symmetric(&self) -> bool {
         match *self {
             Family::Hermite | Family::Legendre => true,
@@ -134,7 +208,7 @@ impl Family {
         }
     }
 
-    /// The support of the measure.
+    /// The support `(lower, upper)` of the measure; unbounded ends are ±∞.
     pub fn support(&self) -> (f64, f64) {
         match self {
             Family::Hermite => (f64::NEG_INFINITY, f64::INFINITY),
@@ -153,7 +227,8 @@ impl Family {
         }
     }
 
-    /// Orthonormal polynomials $\varphi_0(x), \dots, \varphi_p(x)$ into `out[0..=p]`, by the recurrence.
+    /// Orthonormal polynomials φ₀(x), …, φₚ(x) into `out[0..=p]`, p = `out.len() − 1`, by the
+    /// recurrence (nothing is written when `out` is empty).
     ///
     /// ```
     /// use gpcsim::family::Family;
@@ -188,12 +263,25 @@ impl Family {
         out
     }
 
-    /// $\|\pi_k\|^2 = \prod_{j \le k}\beta_j$, the squared norm of the monic polynomial of degree $k$.
+    /// ‖πₖ‖² = β₀ β₁ ⋯ βₖ, the squared norm of the monic polynomial of degree k.
+    ///
+    /// ```
+    /// use gpcsim::family::Family;
+    /// assert_eq!(Family::Hermite.monic_norm_squared(3), 6.0); // ‖He₃‖² = 3!
+    /// ```
     pub fn monic_norm_squared(&self, k: usize) -> f64 {
         (0..=k).map(|j| self.beta(j)).product()
     }
 
-    /// Coefficients $(c_0, c_1)$ of the standard variable $\xi = c_0\varphi_0 + c_1\varphi_1$.
+    /// Coefficients (c₀, c₁) of the standard variable ξ = c₀ φ₀ + c₁ φ₁, that is (α₀, √β₁): the
+    /// mean and standard deviation of ξ under the family's measure.
+    ///
+    /// ```
+    /// use gpcsim::family::Family;
+    /// assert_eq!(Family::Hermite.xi_coefficients(), (0.0, 1.0));
+    /// // Gamma(2, 1): mean 2, variance 2
+    /// assert_eq!(Family::laguerre(1.0).unwrap().xi_coefficients(), (2.0, 2f64.sqrt()));
+    /// ```
     pub fn xi_coefficients(&self) -> (f64, f64) {
         (self.alpha(0), self.beta(1).sqrt())
     }
@@ -203,7 +291,7 @@ impl Family {
 mod tests {
     use super::*;
 
-    /// Monic polynomial $\pi_k$ by its recurrence, to compare with closed forms.
+    /// Monic polynomial πₖ by its recurrence, to compare with closed forms.
     fn monic(f: Family, k: usize, x: f64) -> f64 {
         let (mut p0, mut p1) = (0.0, 1.0);
         for j in 0..k {

@@ -1,18 +1,30 @@
 //! Gauss quadrature by Golub–Welsch, from a family's recurrence; tensor-product rules.
 //!
-//! The $n$-point Gauss rule of a probability measure $\mu$ has as nodes the eigenvalues of the
-//! Jacobi matrix
-//! $$ J_n = \begin{pmatrix} \alpha_0 & \sqrt{\beta_1} & & \\ \sqrt{\beta_1} & \alpha_1 & \ddots & \\
-//!   & \ddots & \ddots & \sqrt{\beta_{n-1}} \\ & & \sqrt{\beta_{n-1}} & \alpha_{n-1} \end{pmatrix}$$
-//! and as weights $w_i = \beta_0\, v_{i,0}^2$, with $v_{i,0}$ the first component of the $i$-th
-//! normalized eigenvector. The rule integrates every polynomial of degree $\le 2n-1$ exactly.
+//! The n-point Gauss rule of a probability measure μ has as nodes the eigenvalues of the
+//! symmetric tridiagonal Jacobi matrix of the family's recurrence (see [`crate::family`])
+//!
+//! ```text
+//!      ┌ α₀     √β₁                         ┐
+//!      │ √β₁    α₁     √β₂                  │
+//! Jₙ = │        ⋱      ⋱      ⋱             │
+//!      │               √βₙ₋₂  αₙ₋₂   √βₙ₋₁  │
+//!      └                      √βₙ₋₁  αₙ₋₁   ┘
+//! ```
+//!
+//! and as weights `w_i = β₀ v_{i,0}²`, with `v_{i,0}` the first component of the i-th
+//! normalized eigenvector. The rule integrates every polynomial of degree ≤ 2n − 1 exactly.
 //!
 //! [`golub_welsch`] is an implicit QL iteration with Wilkinson shifts that carries only the first
-//! row of the accumulated rotations, $O(n^2)$ in all. [`GaussRule::new`] then polishes each node
-//! with a Newton step on $\varphi_n$ and recomputes each weight from the Christoffel function
-//! $w_i = 1/\sum_{k<n}\varphi_k(x_i)^2$ (an identity for Gauss rules), which keeps full *relative*
-//! accuracy in the tiny weights at the ends of Hermite and Laguerre rules, where squared
-//! eigenvector components only have absolute accuracy.
+//! row of the accumulated rotations, O(n²) in all. [`GaussRule::new`] then polishes each node
+//! with a Newton step on φₙ and recomputes each weight from the Christoffel function
+//!
+//! ```text
+//! w_i = 1 / Σ_{k<n} φ_k(x_i)²
+//! ```
+//!
+//! (an identity for Gauss rules), which keeps full *relative* accuracy in the tiny weights at the
+//! ends of Hermite and Laguerre rules, where squared eigenvector components only have absolute
+//! accuracy.
 //!
 //! ## Reference
 //! G. H. Golub, J. H. Welsch, *Calculation of Gauss quadrature rules*, Math. Comp. 23 (1969)
@@ -22,19 +34,55 @@ use crate::family::{Family, Recurrence};
 
 /// Why a rule could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum QuadratureError {
+    /// A rule of zero points was asked for.
     #[error("a Gauss rule needs at least one point")]
     ZeroPoints,
+    /// [`golub_welsch`] was given fewer recurrence coefficients than points.
     #[error("recurrence has {got} coefficients, the {points}-point rule needs {points}")]
-    ShortRecurrence { got: usize, points: usize },
+    ShortRecurrence {
+        /// Number of coefficients available (the shorter of `alpha` and `beta`).
+        got: usize,
+        /// Number of points asked for.
+        points: usize,
+    },
+    /// The QL iteration did not converge within 60 iterations for one eigenvalue (not expected
+    /// for the families of this crate).
     #[error("QL iteration did not converge for eigenvalue {index} in {iterations} iterations")]
-    NoConvergence { index: usize, iterations: usize },
+    NoConvergence {
+        /// Index of the eigenvalue being computed.
+        index: usize,
+        /// Iterations spent on it.
+        iterations: usize,
+    },
+    /// A tensor rule would have more points than the limit.
     #[error("a tensor rule of {points} points is too large (limit {limit})")]
-    TooLarge { points: u128, limit: usize },
+    TooLarge {
+        /// Number of points: the product of the one-dimensional sizes.
+        points: u128,
+        /// The limit ([`TensorRule::DEFAULT_LIMIT`] unless given to [`TensorRule::with_limit`]).
+        limit: usize,
+    },
 }
 
-/// Eigenvalues (ascending) and squared first eigenvector components of the Jacobi matrix of
-/// `rec` of size `n`, times $\beta_0$: the raw Golub–Welsch nodes and weights.
+/// Eigenvalues (ascending) and squared first eigenvector components of the `n × n` Jacobi
+/// matrix of `rec`, times β₀: the raw Golub–Welsch nodes and weights. Uses the first `n`
+/// coefficients of `rec.alpha` and `rec.beta`.
+///
+/// # Errors
+///
+/// [`QuadratureError::ZeroPoints`] if `n == 0`, [`QuadratureError::ShortRecurrence`] if `rec`
+/// has fewer than `n` coefficients, [`QuadratureError::NoConvergence`] if the iteration fails.
+///
+/// ```
+/// use gpcsim::{family::Family, quadrature::golub_welsch};
+/// // 2-point Gauss–Legendre for U(−1, 1): nodes ±1/√3, weights 1/2.
+/// let (nodes, weights) = golub_welsch(&Family::Legendre.recurrence(2), 2).unwrap();
+/// assert!((nodes[1] - 1.0 / 3f64.sqrt()).abs() < 1e-14);
+/// assert!((nodes[0] + nodes[1]).abs() < 1e-14);
+/// assert!((weights[0] - 0.5).abs() < 1e-14);
+/// ```
 pub fn golub_welsch(rec: &Recurrence, n: usize) -> Result<(Vec<f64>, Vec<f64>), QuadratureError> {
     if n == 0 {
         return Err(QuadratureError::ZeroPoints);
@@ -122,6 +170,7 @@ pub fn golub_welsch(rec: &Recurrence, n: usize) -> Result<(Vec<f64>, Vec<f64>), 
 /// A one-dimensional Gauss rule for a family's probability measure.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GaussRule {
+    /// The family whose probability measure the rule integrates.
     pub family: Family,
     /// Nodes, ascending.
     pub nodes: Vec<f64>,
@@ -130,7 +179,14 @@ pub struct GaussRule {
 }
 
 impl GaussRule {
-    /// The `n`-point Gauss rule of `family`: Golub–Welsch, then Newton polish and Christoffel weights.
+    /// The `n`-point Gauss rule of `family`: Golub–Welsch, then Newton polish and Christoffel
+    /// weights. For a symmetric family the nodes are made exactly antisymmetric and the weights
+    /// symmetric.
+    ///
+    /// # Errors
+    ///
+    /// [`QuadratureError::ZeroPoints`] if `n == 0`; [`QuadratureError::NoConvergence`] if the
+    /// eigenvalue iteration fails.
     ///
     /// ```
     /// use gpcsim::{family::Family, quadrature::GaussRule};
@@ -168,14 +224,23 @@ impl GaussRule {
         })
     }
 
+    /// Number of points n.
     pub fn len(&self) -> usize {
         self.nodes.len()
     }
+    /// Whether the rule has no points; never the case for a rule from [`GaussRule::new`].
     pub fn is_empty(&self) -> bool {
         self.nodes.is_empty()
     }
 
-    /// $\sum_i w_i f(x_i)$.
+    /// `Σ_i w_i f(x_i)`, the rule's value for `E[f(ξ)]`: exact for polynomials of degree
+    /// ≤ 2n − 1.
+    ///
+    /// ```
+    /// use gpcsim::{family::Family, quadrature::GaussRule};
+    /// let rule = GaussRule::new(Family::Hermite, 3).unwrap();
+    /// assert!((rule.integrate(|x| x.powi(4)) - 3.0).abs() < 1e-13); // E[ξ⁴] = 3 for N(0, 1)
+    /// ```
     pub fn integrate(&self, f: impl Fn(f64) -> f64) -> f64 {
         self.nodes
             .iter()
@@ -184,13 +249,20 @@ impl GaussRule {
             .sum()
     }
 
-    /// The number of points that integrates degree `degree` exactly: $\lceil(\text{degree}+1)/2\rceil$.
+    /// The number of points that integrates degree `degree` exactly: ⌈(degree + 1)/2⌉ =
+    /// ⌊degree/2⌋ + 1.
+    ///
+    /// ```
+    /// use gpcsim::quadrature::GaussRule;
+    /// assert_eq!(GaussRule::points_for_degree(5), 3);
+    /// assert_eq!(GaussRule::points_for_degree(6), 4);
+    /// ```
     pub fn points_for_degree(degree: usize) -> usize {
         degree / 2 + 1
     }
 }
 
-/// $\varphi_n(x)$ and $\varphi_n'(x)$ by the recurrence and its derivative.
+/// φₙ(x) and φₙ′(x) by the recurrence and its derivative.
 fn orthonormal_and_derivative(family: &Family, x: f64, n: usize) -> (f64, f64) {
     let (mut p_prev, mut p) = (0.0, 1.0);
     let (mut d_prev, mut d) = (0.0, 0.0);
@@ -226,12 +298,29 @@ fn symmetrize(nodes: &mut [f64], weights: &mut [f64]) {
     }
 }
 
-/// A tensor-product rule $\bigotimes_d$ GaussRule$_d$ in several dimensions.
+/// A tensor-product rule `⊗_d GaussRule_d` in several dimensions: every combination of one node
+/// per dimension, weighted by the product of their weights.
+///
+/// ```
+/// use gpcsim::{family::Family, quadrature::TensorRule};
+/// let rule = TensorRule::isotropic(&[Family::Hermite, Family::Legendre], 2).unwrap();
+/// assert_eq!((rule.len(), rule.dims), (4, 2));
+/// // E[ξ₀² ξ₁²] = 1 · 1/3, exact: degree 2 ≤ 2·2 − 1 in each dimension
+/// let v: f64 = (0..rule.len())
+///     .map(|q| {
+///         let x = rule.node(q);
+///         rule.weights[q] * x[0] * x[0] * x[1] * x[1]
+///     })
+///     .sum();
+/// assert!((v - 1.0 / 3.0).abs() < 1e-14);
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct TensorRule {
     /// Node coordinates, node-major: node `q` is `nodes[q*dims..(q+1)*dims]`.
     pub nodes: Vec<f64>,
+    /// Weights, one per node: products of the one-dimensional weights (they sum to 1).
     pub weights: Vec<f64>,
+    /// Number of dimensions.
     pub dims: usize,
 }
 
@@ -240,10 +329,20 @@ impl TensorRule {
     pub const DEFAULT_LIMIT: usize = 50_000_000;
 
     /// The tensor product of `rules` (dimension 0 varies slowest).
+    ///
+    /// # Errors
+    ///
+    /// [`QuadratureError::TooLarge`] above [`TensorRule::DEFAULT_LIMIT`] points.
     pub fn new(rules: &[GaussRule]) -> Result<Self, QuadratureError> {
         Self::with_limit(rules, Self::DEFAULT_LIMIT)
     }
 
+    /// The tensor product of `rules` (dimension 0 varies slowest), refused above `limit`
+    /// points (checked before anything is allocated).
+    ///
+    /// # Errors
+    ///
+    /// [`QuadratureError::TooLarge`] if the product of the rule sizes is above `limit`.
     pub fn with_limit(rules: &[GaussRule], limit: usize) -> Result<Self, QuadratureError> {
         let points: u128 = rules.iter().map(|r| r.len() as u128).product();
         if points > limit as u128 {
@@ -276,7 +375,13 @@ impl TensorRule {
         })
     }
 
-    /// The same number of points in every dimension of `families`.
+    /// The `points`-point Gauss rule of each of `families`, one per dimension, and their tensor
+    /// product.
+    ///
+    /// # Errors
+    ///
+    /// [`QuadratureError::ZeroPoints`] if `points == 0` (and `families` is not empty), or those
+    /// of [`TensorRule::new`] and [`GaussRule::new`].
     pub fn isotropic(families: &[Family], points: usize) -> Result<Self, QuadratureError> {
         let rules = families
             .iter()
@@ -285,12 +390,19 @@ impl TensorRule {
         Self::new(&rules)
     }
 
+    /// Number of nodes: the product of the one-dimensional sizes.
     pub fn len(&self) -> usize {
         self.weights.len()
     }
+    /// Whether the rule has no nodes; never the case for a product of Gauss rules.
     pub fn is_empty(&self) -> bool {
         self.weights.is_empty()
     }
+    /// Coordinates of node `q`, one per dimension.
+    ///
+    /// # Panics
+    ///
+    /// If `q >= self.len()`.
     pub fn node(&self, q: usize) -> &[f64] {
         &self.nodes[q * self.dims..(q + 1) * self.dims]
     }
@@ -312,7 +424,7 @@ mod tests {
         ]
     }
 
-    /// Moments $E[\xi^k]$ of each standard measure in closed form.
+    /// Moments `E[ξ^k]` of each standard measure in closed form.
     fn moment(f: Family, k: i32) -> f64 {
         match f {
             Family::Hermite => {
@@ -409,7 +521,7 @@ mod tests {
     }
 
     /// Abramowitz & Stegun, *Handbook of Mathematical Functions*, Table 25.4 (Gauss–Legendre,
-    /// n = 10, weight 1 on [-1, 1]) and Table 25.10 (Gauss–Hermite, n = 10, weight e^{-x^2}),
+    /// n = 10, weight 1 on `[-1, 1]`) and Table 25.10 (Gauss–Hermite, n = 10, weight `e^(−x²)`),
     /// 15 significant digits; converted to the probability measures U(-1,1) and N(0,1).
     #[test]
     fn published_tables_n10() {

@@ -1,22 +1,26 @@
-//! Sparse Galerkin tensors $\langle \Phi_{i_1}\Phi_{i_2}\cdots\Phi_{i_m}\rangle$ of any order $m$.
+//! Sparse Galerkin tensors `⟨Φ_{i₁} Φ_{i₂} ⋯ Φ_{iₘ}⟩` of any order m, e.g. ⟨Φᵢ Φⱼ Φₖ⟩ for
+//! m = 3, where ⟨·⟩ is the expectation under the joint probability measure of the inputs.
 //!
 //! For a tensor-product orthonormal basis the expectation factorizes over dimensions,
-//! $$ \Big\langle \prod_{s=1}^m \Phi_{\alpha^{(s)}} \Big\rangle
-//!    = \prod_{d=1}^{n} \Big\langle \prod_{s=1}^m \varphi^{(d)}_{\alpha^{(s)}_d} \Big\rangle_d ,$$
-//! so every entry is a product of one-dimensional integrals. Those are computed once per
-//! dimension by a Gauss rule of $\lfloor \sum_s P_s / 2 \rfloor + 1$ points, which is exact for the
-//! integrand's degree $\sum_s P_s$ ($P_s$ the largest degree of slot $s$).
 //!
-//! **Zeros are decided by structure.** A one-dimensional factor with degrees $a_1..a_m$ vanishes
-//! unless $2\max_s a_s \le \sum_s a_s$ (the product of the others has degree $\sum - a_s$, and
-//! $\varphi_{a_s}$ is orthogonal to every lower degree), and, for a symmetric family
-//! ($\alpha_k \equiv 0$), unless $\sum_s a_s$ is even (parity). For Hermite, Legendre and Laguerre
-//! the linearization coefficients have no cancellation, so these rules are exact; for the others a
-//! factor that evaluates to exactly `0.0` is also excluded. No magnitude threshold is used.
+//! ```text
+//! ⟨ ∏_{s=1..m} Φ_{α⁽ˢ⁾} ⟩  =  ∏_{d=1..n} ⟨ ∏_{s=1..m} φ⁽ᵈ⁾_{α⁽ˢ⁾_d} ⟩_d ,
+//! ```
+//!
+//! so every entry is a product of one-dimensional integrals. Those are computed once per
+//! dimension by a Gauss rule of ⌊(P₁ + … + Pₘ)/2⌋ + 1 points, which is exact for the integrand's
+//! degree P₁ + … + Pₘ (Pₛ the largest degree of slot s).
+//!
+//! **Zeros are decided by structure.** A one-dimensional factor with degrees a₁, …, aₘ vanishes
+//! unless 2 maxₛ aₛ ≤ Σₛ aₛ (the product of the others has degree Σ − aₛ, and `φ_{aₛ}` is
+//! orthogonal to every lower degree), and, for a symmetric family (αₖ ≡ 0), unless Σₛ aₛ is
+//! even (parity). For Hermite, Legendre and Laguerre the linearization coefficients have no
+//! cancellation, so these rules are exact; for the others a factor that evaluates to exactly
+//! `0.0` is also excluded. No magnitude threshold is used.
 //!
 //! Slot 0 is the *output* index; entries are stored by output row with only the nonzeros.
 //! Each slot has its own basis, so the output can range over a larger basis than the inputs
-//! (e.g. degree $p+1$ for exact projections of triple products).
+//! (e.g. degree p + 1 for exact projections of triple products).
 //!
 //! ## Reference
 //! O. P. Le Maître, O. M. Knio, *Spectral Methods for Uncertainty Quantification*, Springer 2010,
@@ -29,26 +33,54 @@ use rayon::prelude::*;
 
 /// Why a tensor could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum TensorError {
+    /// Fewer than two slots were given.
     #[error("a Galerkin tensor needs order >= 2, got {order}")]
-    OrderTooLow { order: usize },
+    OrderTooLow {
+        /// Number of slots given.
+        order: usize,
+    },
+    /// The number of families differs from the dimension of the bases.
     #[error("{families} families given for bases of {dims} dimensions")]
-    FamilyCount { families: usize, dims: usize },
+    FamilyCount {
+        /// Number of families given.
+        families: usize,
+        /// Dimension of the basis of slot 0.
+        dims: usize,
+    },
+    /// A slot's basis has another dimension than the basis of slot 0.
     #[error("slot {slot} has a basis of {got} dimensions, expected {expected}")]
     DimensionMismatch {
+        /// The slot.
         slot: usize,
+        /// Dimension of its basis.
         got: usize,
+        /// Dimension of the basis of slot 0.
         expected: usize,
     },
+    /// [`TensorBuilder::build_with_limit`]: the estimated size is above the limit.
     #[error(
         "tensor would take about {bytes} bytes ({nnz} nonzeros estimated), above the limit of {limit} bytes"
     )]
-    TooLarge { nnz: u64, bytes: u64, limit: u64 },
+    TooLarge {
+        /// Estimated number of nonzeros.
+        nnz: u64,
+        /// Estimated size in bytes.
+        bytes: u64,
+        /// The limit in bytes.
+        limit: u64,
+    },
+    /// The one-dimensional Gauss rule could not be built.
     #[error(transparent)]
     Quadrature(#[from] crate::quadrature::QuadratureError),
 }
 
-/// A sparse tensor of order `order`, stored by output index (slot 0).
+/// A sparse tensor of order m = [`SparseTensor::order`], stored by output index (slot 0).
+///
+/// The entry at `(i, j₁, …, j_{m−1})` is `⟨Φ_i Φ_{j₁} ⋯ Φ_{j_{m−1}}⟩`, with `i` a term of the
+/// basis of slot 0 and `j_s` one of slot s. Only structural nonzeros are stored: per output row,
+/// the other slots' indices and the value. Built by [`TensorBuilder`].
 #[derive(Debug, Clone)]
 pub struct SparseTensor {
     order: usize,
@@ -61,6 +93,7 @@ pub struct SparseTensor {
 }
 
 impl SparseTensor {
+    /// The order m: the number of slots.
     pub fn order(&self) -> usize {
         self.order
     }
@@ -72,10 +105,15 @@ impl SparseTensor {
     pub fn nnz(&self) -> usize {
         self.values.len()
     }
+    /// Number of output rows: the size of the basis of slot 0.
     pub fn rows(&self) -> usize {
         self.row_start.len() - 1
     }
-    /// Entries of output row `i`: the other slots' indices and the value.
+    /// Entries of output row `i`: the indices of slots `1..m` (`m − 1` of them) and the value.
+    ///
+    /// # Panics
+    ///
+    /// If `i >= self.rows()`.
     pub fn row(&self, i: usize) -> impl Iterator<Item = (&[u32], f64)> + '_ {
         let k = self.order - 1;
         let range = self.row_start[i]..self.row_start[i + 1];
@@ -88,7 +126,12 @@ impl SparseTensor {
     pub fn row_nnz(&self, i: usize) -> usize {
         self.row_start[i + 1] - self.row_start[i]
     }
-    /// The entry at `(i, others...)`, zero if structurally zero.
+    /// The entry at `(i, others...)`, zero if structurally zero; `others` holds the `m − 1`
+    /// indices of slots `1..m`. A linear search through row `i`.
+    ///
+    /// # Panics
+    ///
+    /// If `i >= self.rows()`.
     pub fn get(&self, i: usize, others: &[u32]) -> f64 {
         self.row(i)
             .find(|(idx, _)| *idx == others)
@@ -98,7 +141,24 @@ impl SparseTensor {
     pub fn bytes(&self) -> usize {
         self.values.len() * 8 + self.others.len() * 4 + self.row_start.len() * 8
     }
-    /// Third-order contraction $y_i = \sum_{j,k} T_{ijk} a_j b_k$ (allocation-free).
+    /// Third-order contraction `y_i = Σ_{j,k} T_{ijk} a_j b_k` (allocation-free): the Galerkin
+    /// projection of the product of the expansions `a` (slot 1) and `b` (slot 2) onto the
+    /// basis of slot 0. Writes `y[..rows()]`; a shorter `y` gets only its first rows.
+    ///
+    /// # Panics
+    ///
+    /// If the tensor is not of order 3, or if `a` or `b` is shorter than the basis of its slot.
+    ///
+    /// ```
+    /// use gpcsim::{basis::Basis, family::Family, tensor::TensorBuilder};
+    /// let b = Basis::total_degree(1, 2).unwrap(); // 1, ξ, (ξ² − 1)/√2
+    /// let t = TensorBuilder::new(&[Family::Hermite], &[&b, &b, &b]).unwrap().build();
+    /// let xi = [0.0, 1.0, 0.0];
+    /// let mut y = [0.0; 3];
+    /// t.contract3_into(&xi, &xi, &mut y);
+    /// // ξ · ξ = 1 + √2 Φ₂
+    /// assert!((y[0] - 1.0).abs() < 1e-13 && y[1] == 0.0 && (y[2] - 2f64.sqrt()).abs() < 1e-13);
+    /// ```
     pub fn contract3_into(&self, a: &[f64], b: &[f64], y: &mut [f64]) {
         assert_eq!(self.order, 3, "contract3_into needs a third-order tensor");
         for (i, yi) in y.iter_mut().enumerate().take(self.rows()) {
@@ -112,11 +172,26 @@ impl SparseTensor {
 }
 
 /// Builds [`SparseTensor`]s over one family per dimension and one basis per slot.
+///
+/// [`TensorBuilder::new`] computes, per dimension, the one-dimensional factors `⟨∏ₛ φ_{aₛ}⟩`
+/// by Gauss quadrature; [`TensorBuilder::build`] then enumerates the structural nonzeros of
+/// every output row, rows in parallel (rayon).
+///
+/// ```
+/// use gpcsim::{basis::Basis, family::Family, tensor::TensorBuilder};
+/// let b = Basis::total_degree(1, 2).unwrap(); // Φ₀ = 1, Φ₁ = ξ, Φ₂ = (ξ² − 1)/√2
+/// let t = TensorBuilder::new(&[Family::Hermite], &[&b, &b, &b]).unwrap().build();
+/// // ⟨Φ₂ Φ₁ Φ₁⟩ = E[(ξ² − 1) ξ²] / √2 = (3 − 1)/√2 = √2
+/// assert!((t.get(2, &[1, 1]) - 2f64.sqrt()).abs() < 1e-13);
+/// // Odd total degree: a structural zero, not stored.
+/// assert_eq!(t.get(1, &[1, 1]), 0.0);
+/// assert_eq!(t.nnz(), 11);
+/// ```
 #[derive(Debug, Clone)]
 pub struct TensorBuilder<'a> {
     families: Vec<Family>,
     slots: Vec<&'a Basis>,
-    /// Per dimension: the 1-D table of $\langle\prod_s\varphi_{a_s}\rangle$, indexed by `strides`.
+    /// Per dimension: the 1-D table of `⟨∏ₛ φ_{aₛ}⟩`, indexed by `strides`.
     tables: Vec<Vec<f64>>,
     strides: Vec<usize>,
     max_degree: Vec<usize>,
@@ -135,10 +210,18 @@ struct PairList {
 }
 
 impl<'a> TensorBuilder<'a> {
-    /// Default memory limit for a built tensor: 4 GiB.
+    /// Default memory limit for a built tensor, for [`TensorBuilder::build_with_limit`]: 4 GiB.
     pub const DEFAULT_BYTE_LIMIT: u64 = 4 << 30;
 
-    /// A builder for the order-`slots.len()` tensor; `families[d]` is the family of dimension `d`.
+    /// A builder for the order-`slots.len()` tensor; `families[d]` is the family of dimension
+    /// `d` and `slots[s]` the basis of slot `s` (slot 0 is the output).
+    ///
+    /// # Errors
+    ///
+    /// * [`TensorError::OrderTooLow`] for fewer than two slots;
+    /// * [`TensorError::FamilyCount`] unless there is one family per dimension of `slots[0]`;
+    /// * [`TensorError::DimensionMismatch`] if the slots' bases differ in dimension;
+    /// * [`TensorError::Quadrature`] if a one-dimensional Gauss rule fails.
     pub fn new(families: &[Family], slots: &[&'a Basis]) -> Result<Self, TensorError> {
         let order = slots.len();
         if order < 2 {
@@ -256,11 +339,13 @@ impl<'a> TensorBuilder<'a> {
         self
     }
 
+    /// The family of each dimension.
     pub fn families(&self) -> &[Family] {
         &self.families
     }
 
-    /// An estimate of the nonzeros: exact counts of up to 16 evenly spaced output rows, scaled.
+    /// An estimate of the number of nonzeros: exact counts of up to 16 evenly spaced output
+    /// rows, scaled to all rows.
     pub fn estimate_nnz(&self) -> u64 {
         let rows = self.slots[0].len();
         let sample = rows.min(16);
@@ -279,14 +364,20 @@ impl<'a> TensorBuilder<'a> {
         (counted as f64 * rows as f64 / sample as f64).round() as u64
     }
 
-    /// Estimated bytes of the built tensor.
+    /// Estimated `(nonzeros, bytes)` of the built tensor: per nonzero 8 bytes for the value and
+    /// 4 per index of slots `1..m`, plus 8 bytes per output row.
     pub fn estimate_bytes(&self) -> (u64, u64) {
         let nnz = self.estimate_nnz();
         let per = 8 + 4 * (self.slots.len() as u64 - 1);
         (nnz, nnz * per + 8 * self.slots[0].len() as u64)
     }
 
-    /// Builds the tensor if its estimated size is within `limit` bytes.
+    /// Builds the tensor if its estimated size ([`TensorBuilder::estimate_bytes`]) is within
+    /// `limit` bytes.
+    ///
+    /// # Errors
+    ///
+    /// [`TensorError::TooLarge`] if the estimate is above `limit`.
     pub fn build_with_limit(&self, limit: u64) -> Result<SparseTensor, TensorError> {
         let (nnz, bytes) = self.estimate_bytes();
         if bytes > limit {
@@ -295,7 +386,8 @@ impl<'a> TensorBuilder<'a> {
         Ok(self.build())
     }
 
-    /// Builds the tensor (rows in parallel).
+    /// Builds the tensor (rows in parallel), whatever its size; see
+    /// [`TensorBuilder::build_with_limit`].
     pub fn build(&self) -> SparseTensor {
         let order = self.slots.len();
         let dims = self.slots[0].dims();
@@ -715,7 +807,7 @@ impl BoxWalk<'_> {
     }
 }
 
-/// The 1-D structural rule: $2\max \le \sum$ and, for symmetric families, $\sum$ even.
+/// The 1-D structural rule: 2 · max ≤ Σ and, for symmetric families, Σ even.
 fn one_d_structurally_nonzero(degrees: &[usize], symmetric: bool) -> bool {
     let sum: usize = degrees.iter().sum();
     let max = degrees.iter().copied().max().unwrap_or(0);

@@ -1,25 +1,25 @@
 //! Numerical tolerances, in one place, each with the reason for its size.
 //!
-//! Exact quantities (Gauss rules on polynomials of degree $\le 2n-1$, Galerkin tensors, PCE moments)
-//! are compared at a few hundred ulps; statistical ones at a number of standard errors.
+//! Exact quantities (Gauss rules on polynomials of degree ≤ 2n − 1, Galerkin tensors, PCE
+//! moments) are compared at a few hundred ulps; statistical ones at a number of standard errors.
 
-/// $t_\text{end}/\Delta t$ must be within this relative distance of an integer: a few ulps of the
+/// `t_end / Δt` must be within this relative distance of an integer: a few ulps of the
 /// quotient, so that 2.4/1e-3 (= 2399.9999999999995) counts as 2400 steps.
 pub const WHOLE_STEPS: f64 = 1e-9;
 
 /// Relative accuracy of an exact computation done in floating point with sums of O(100) terms:
-/// $\approx 100\,\varepsilon_\text{mach}$ with room for conditioning.
+/// ≈ 100 ε (ε = `f64::EPSILON` ≈ 2.2 · 10⁻¹⁶, so ≈ 2 · 10⁻¹⁴) with room for conditioning.
 pub const EXACT_RELATIVE: f64 = 1e-12;
 
 /// An exact projection computed two ways (sparse Galerkin sums against brute-force tensor
-/// quadrature over O(10^3) nodes) agrees to this, relative to the largest entry: the quadrature
+/// quadrature over O(10³) nodes) agrees to this, relative to the largest entry: the quadrature
 /// sums have cancellation of a few hundred ulps of their largest term.
 pub const PROJECTION_ROUNDING: f64 = 1e-11;
 
 /// Published Gauss–Hermite and Gauss–Legendre tables are given to 1e-13 relative or better.
 pub const QUADRATURE_TABLE: f64 = 1e-13;
 
-/// Weights of an $n$-point rule sum to 1 within this, for $n \le 200$.
+/// Weights of an n-point rule sum to 1 within this, for n ≤ 200.
 pub const WEIGHT_SUM: f64 = 1e-13;
 
 /// Monte Carlo estimates agree with the truth within this many standard errors.
