@@ -76,6 +76,20 @@ fn persist(temp: &Path, path: &Path) -> Result<()> {
 /// Parent directories are created. On error no file appears under `path`
 /// (an existing file there is left untouched) and the temporary file is
 /// removed.
+///
+/// # Errors
+///
+/// [`ReportError::NoFileName`] if `path` has no file name, [`ReportError::Io`]
+/// if creating, writing, syncing or renaming fails.
+///
+/// ```
+/// let dir = std::env::temp_dir().join(format!("gpcsim-report-doc-atomic-{}", std::process::id()));
+/// let path = dir.join("nested/hello.txt");
+/// gpcsim_report::atomic::write_atomic(&path, b"hello\n")?;
+/// assert_eq!(std::fs::read(&path).unwrap(), b"hello\n");
+/// # std::fs::remove_dir_all(&dir).ok();
+/// # Ok::<(), gpcsim_report::ReportError>(())
+/// ```
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let mut file = AtomicFile::create(path)?;
     file.write_all(bytes).map_err(io_err(file.temp_path()))?;
@@ -85,6 +99,11 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 /// Runs `write` with a temporary sibling path of `path` (same directory, same
 /// extension), then renames the temporary file to `path` if `write`
 /// succeeded. The temporary file is removed on failure.
+///
+/// # Errors
+///
+/// The error of `write`, or [`ReportError::NoFileName`] / [`ReportError::Io`]
+/// as for [`write_atomic`].
 pub fn write_via_temp_path<F>(path: &Path, write: F) -> Result<()>
 where
     F: FnOnce(&Path) -> Result<()>,
@@ -140,6 +159,11 @@ pub struct AtomicFile {
 impl AtomicFile {
     /// Creates the temporary sibling file for `path` (creating parent
     /// directories as needed).
+    ///
+    /// # Errors
+    ///
+    /// [`ReportError::NoFileName`] if `path` has no file name,
+    /// [`ReportError::Io`] if the directory or file cannot be created.
     pub fn create(path: &Path) -> Result<Self> {
         let temp_path = prepare_temp_path(path, None)?;
         let file = File::create(&temp_path).map_err(io_err(&temp_path))?;
@@ -161,6 +185,11 @@ impl AtomicFile {
     }
 
     /// Flushes, syncs and renames the temporary file to the final path.
+    ///
+    /// # Errors
+    ///
+    /// [`ReportError::Io`] if any of these steps fails; the temporary file is
+    /// then removed and the final path left as it was.
     pub fn commit(mut self) -> Result<()> {
         let Some(writer) = self.writer.take() else {
             // Unreachable in practice: `writer` is only taken here.

@@ -24,6 +24,14 @@ use crate::error::{ReportError, Result};
 /// magnitudes in `[1e-5, 1e16)` (and zero), scientific notation (`1.5e-7`)
 /// otherwise, so tiny or huge values stay short. Non-finite values are
 /// written as `NaN`, `inf` and `-inf`, which Rust's float parser accepts.
+///
+/// ```
+/// use gpcsim_report::csv::format_f64;
+/// assert_eq!(format_f64(0.1), "0.1");
+/// assert_eq!(format_f64(1.5e-7), "1.5e-7");
+/// assert_eq!(format_f64(1.0 / 3.0).parse::<f64>(), Ok(1.0 / 3.0));
+/// assert_eq!(format_f64(f64::NEG_INFINITY), "-inf");
+/// ```
 pub fn format_f64(value: f64) -> String {
     let mut out = String::new();
     push_f64(&mut out, value);
@@ -42,6 +50,12 @@ pub fn push_f64(out: &mut String, value: f64) {
 }
 
 /// Formats an optional float: `None` becomes the empty string.
+///
+/// ```
+/// use gpcsim_report::csv::format_opt_f64;
+/// assert_eq!(format_opt_f64(Some(2.0)), "2");
+/// assert_eq!(format_opt_f64(None), "");
+/// ```
 pub fn format_opt_f64(value: Option<f64>) -> String {
     value.map(format_f64).unwrap_or_default()
 }
@@ -49,7 +63,8 @@ pub fn format_opt_f64(value: Option<f64>) -> String {
 /// A value that can be written as one CSV field.
 ///
 /// Implemented for floats, optional floats, integers, `bool`, strings and
-/// [`Field`] (for rows mixing text and numbers).
+/// [`Field`] (for rows mixing text and numbers), and for references to any of
+/// them.
 pub trait CsvField {
     /// Appends the field's text to `out` (unquoted; the CSV writer quotes).
     fn write_field(&self, out: &mut String);
@@ -114,9 +129,12 @@ impl<T: CsvField + ?Sized> CsvField for &T {
 /// A heterogeneous CSV field, for rows that mix text and numbers:
 ///
 /// ```
-/// use gpcsim_report::csv::Field;
+/// use gpcsim_report::csv::{Field, write_csv_to};
 /// let row = [Field::from("x1"), Field::from(0.25), Field::from(None::<f64>), Field::from(3u64)];
-/// # let _ = row;
+/// let mut out = Vec::new();
+/// write_csv_to(&mut out, &["name", "value", "missing", "count"], [row])?;
+/// assert_eq!(out, b"name,value,missing,count\nx1,0.25,,3\n");
+/// # Ok::<(), gpcsim_report::ReportError>(())
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Field<'a> {
@@ -216,6 +234,12 @@ pub struct CsvOut {
 
 impl CsvOut {
     /// Creates the (temporary) output file and writes the header row.
+    ///
+    /// # Errors
+    ///
+    /// [`ReportError::NoFileName`], [`ReportError::Io`] if the directory or
+    /// file cannot be created, [`ReportError::Csv`] if the header cannot be
+    /// written.
     pub fn create<H: AsRef<str>>(path: &Path, header: &[H]) -> Result<Self> {
         let file = AtomicFile::create(path)?;
         let writer = ::csv::WriterBuilder::new()
@@ -251,6 +275,11 @@ impl CsvOut {
     }
 
     /// Writes one data row; it must have exactly as many fields as the header.
+    ///
+    /// # Errors
+    ///
+    /// [`ReportError::CsvRowWidth`] (nothing of the row is written) or
+    /// [`ReportError::Csv`].
     pub fn row<F: CsvField>(&mut self, fields: &[F]) -> Result<()> {
         if fields.len() != self.columns {
             return Err(ReportError::CsvRowWidth {
@@ -265,7 +294,13 @@ impl CsvOut {
         Ok(())
     }
 
-    /// Flushes all rows and atomically publishes the file under its final name.
+    /// Flushes all rows and atomically publishes the file under its final
+    /// name, which it returns.
+    ///
+    /// # Errors
+    ///
+    /// [`ReportError::Io`] if flushing, syncing or renaming fails; nothing is
+    /// published then.
     pub fn finish(self) -> Result<PathBuf> {
         let Self { writer, path, .. } = self;
         let file = writer.into_inner().map_err(|e| ReportError::Io {
@@ -281,6 +316,20 @@ impl CsvOut {
 ///
 /// Each row must have as many fields as the header. Output is flushed before
 /// returning.
+///
+/// # Errors
+///
+/// [`ReportError::CsvRowWidth`] for a row of the wrong width (the rows before
+/// it have been written), [`ReportError::Csv`] if writing fails.
+///
+/// ```
+/// use gpcsim_report::csv::write_csv_to;
+/// let mut out = Vec::new();
+/// let rows = vec![vec![1.0, 0.25], vec![2.0, f64::NAN]];
+/// write_csv_to(&mut out, &["t", "y"], &rows)?;
+/// assert_eq!(out, b"t,y\n1,0.25\n2,NaN\n");
+/// # Ok::<(), gpcsim_report::ReportError>(())
+/// ```
 pub fn write_csv_to<W, H, R, F>(writer: W, header: &[H], rows: R) -> Result<()>
 where
     W: Write,
@@ -310,6 +359,18 @@ where
 }
 
 /// An owned table of text cells.
+///
+/// ```
+/// use gpcsim_report::csv::{CsvTable, Field};
+/// let mut table = CsvTable::new(&["name", "x"]);
+/// table.push_row(&[Field::from("a"), Field::from(0.1)]);
+/// table.push_row(&[Field::from("b"), Field::from(None::<f64>)]);
+/// assert_eq!(table.rows[1], ["b", ""]);
+/// let mut out = Vec::new();
+/// table.write_to(&mut out)?;
+/// assert_eq!(out, b"name,x\na,0.1\nb,\n");
+/// # Ok::<(), gpcsim_report::ReportError>(())
+/// ```
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct CsvTable {
     /// Column names.
@@ -342,11 +403,21 @@ impl CsvTable {
     }
 
     /// Writes the table to `writer` (see [`write_csv_to`]).
+    ///
+    /// # Errors
+    ///
+    /// As [`write_csv_to`]: a row of the wrong width is rejected.
     pub fn write_to<W: Write>(&self, writer: W) -> Result<()> {
         write_csv_to(writer, &self.header, &self.rows)
     }
 
-    /// Writes the table to `path` atomically.
+    /// Writes the table to `path` atomically (see [`CsvOut`]) and returns the
+    /// path.
+    ///
+    /// # Errors
+    ///
+    /// As [`CsvOut::create`], [`CsvOut::row`] and [`CsvOut::finish`]; nothing
+    /// is published on error.
     pub fn save(&self, path: &Path) -> Result<PathBuf> {
         let mut out = CsvOut::create(path, &self.header)?;
         for row in &self.rows {

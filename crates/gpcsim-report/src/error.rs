@@ -31,6 +31,10 @@ pub enum ImageFormat {
 
 impl ImageFormat {
     /// The file extension used for this format (without the dot).
+    ///
+    /// ```
+    /// assert_eq!(gpcsim_report::ImageFormat::Png.extension(), "png");
+    /// ```
     pub fn extension(self) -> &'static str {
         match self {
             ImageFormat::Svg => "svg",

@@ -12,6 +12,20 @@ use crate::error::{ReportError, Result};
 ///
 /// Note that JSON has no representation for non-finite floats: `serde_json`
 /// writes `NaN` and infinities as `null`.
+///
+/// # Errors
+///
+/// [`ReportError::Json`] if serialisation fails, otherwise as
+/// [`write_atomic`].
+///
+/// ```
+/// let dir = std::env::temp_dir().join(format!("gpcsim-report-doc-json-{}", std::process::id()));
+/// let path = dir.join("values.json");
+/// gpcsim_report::json::write_json_atomic(&path, &[1.0, 0.5])?;
+/// assert_eq!(std::fs::read_to_string(&path).unwrap(), "[\n  1.0,\n  0.5\n]\n");
+/// # std::fs::remove_dir_all(&dir).ok();
+/// # Ok::<(), gpcsim_report::ReportError>(())
+/// ```
 pub fn write_json_atomic<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<()> {
     let mut bytes = serde_json::to_vec_pretty(value).map_err(|source| ReportError::Json {
         path: path.to_path_buf(),

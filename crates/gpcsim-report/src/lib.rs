@@ -14,6 +14,8 @@
 //! lengths, NaN data, non-positive values on log axes, …) yields an error or
 //! is skipped as documented, never a panic.
 
+#![warn(missing_docs)]
+
 pub mod atomic;
 pub mod csv;
 mod error;

@@ -68,7 +68,7 @@ pub const MIN_SIDE: u32 = 64;
 /// Largest supported figure side, in pixels.
 pub const MAX_SIDE: u32 = 8_192;
 
-/// An opaque RGB colour.
+/// An opaque RGB colour: `Color(red, green, blue)`, 0–255 each.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Color(pub u8, pub u8, pub u8);
 
@@ -93,6 +93,12 @@ impl Color {
     ];
 
     /// The `index`-th palette colour (cycling through [`Color::OKABE_ITO`]).
+    ///
+    /// ```
+    /// use gpcsim_report::Color;
+    /// assert_eq!(Color::palette(0), Color(0, 114, 178));
+    /// assert_eq!(Color::palette(9), Color::palette(1));
+    /// ```
     pub fn palette(index: usize) -> Color {
         Self::OKABE_ITO[index % Self::OKABE_ITO.len()]
     }
@@ -308,23 +314,68 @@ impl Figure {
 
     /// Checks the figure without rendering: returns the first error that
     /// [`save`](Figure::save) would report about the description itself.
+    ///
+    /// # Errors
+    ///
+    /// Every error about the description: [`ReportError::InvalidSize`],
+    /// [`ReportError::NoPanels`], [`ReportError::ZeroColumns`],
+    /// [`ReportError::PanelTooSmall`], [`ReportError::LengthMismatch`],
+    /// [`ReportError::InvalidStyle`], [`ReportError::EmptySeries`],
+    /// [`ReportError::NonPositiveOnLogAxis`] and
+    /// [`ReportError::AxisRangeOverflow`].
+    ///
+    /// ```
+    /// use gpcsim_report::{Color, Figure, Panel, ReportError, Series};
+    /// let empty = Figure::new("nothing", 800, 600);
+    /// assert!(matches!(empty.validate(), Err(ReportError::NoPanels { .. })));
+    /// let line = Series::line("y", vec![0.0, 1.0], vec![1.0], Color::BLACK);
+    /// let figure = Figure::new("short y", 800, 600).with_panel(Panel::new("", "x", "y").with_series(line));
+    /// assert!(matches!(
+    ///     figure.validate(),
+    ///     Err(ReportError::LengthMismatch { field: "y", expected: 2, found: 1, .. })
+    /// ));
+    /// ```
     pub fn validate(&self) -> Result<()> {
         prepare::prepare(self).map(drop)
     }
 
     /// Renders the figure as an SVG document.
+    ///
+    /// # Errors
+    ///
+    /// As [`Figure::validate`], plus [`ReportError::FontUnavailable`] and
+    /// [`ReportError::Render`].
+    ///
+    /// ```
+    /// use gpcsim_report::{Color, Figure, Panel, Series};
+    /// let line = Series::line("x²", vec![0.0, 1.0, 2.0], vec![0.0, 1.0, 4.0], Color::palette(0));
+    /// let figure = Figure::new("", 320, 240).with_panel(Panel::new("", "x", "y").with_series(line));
+    /// let svg = figure.render_svg()?;
+    /// assert!(svg.starts_with("<svg"));
+    /// # Ok::<(), gpcsim_report::ReportError>(())
+    /// ```
     pub fn render_svg(&self) -> Result<String> {
         let prepared = prepare::prepare(self)?;
         render::render_svg(&prepared, Path::new("<memory>"))
     }
 
     /// Renders and writes an SVG file atomically.
+    ///
+    /// # Errors
+    ///
+    /// As [`Figure::render_svg`] and [`write_atomic`].
     pub fn save_svg(&self, path: &Path) -> Result<()> {
         let prepared = prepare::prepare(self)?;
         self.write_svg(&prepared, path)
     }
 
     /// Renders and writes a PNG file atomically.
+    ///
+    /// # Errors
+    ///
+    /// As [`Figure::validate`], plus [`ReportError::FontUnavailable`],
+    /// [`ReportError::Render`] and the I/O errors of
+    /// [`write_via_temp_path`](crate::atomic::write_via_temp_path).
     pub fn save_png(&self, path: &Path) -> Result<()> {
         let prepared = prepare::prepare(self)?;
         self.write_png(&prepared, path)
@@ -334,6 +385,12 @@ impl Figure {
     /// full stem, so `out/fig.v2` gives `out/fig.v2.svg`) and returns both
     /// paths. The figure is validated before anything is written; each file
     /// is published atomically.
+    ///
+    /// # Errors
+    ///
+    /// [`ReportError::NoFileName`] if `stem` has no file name, otherwise as
+    /// [`Figure::save_svg`] and [`Figure::save_png`]. If the PNG fails, the SVG
+    /// has already been published.
     pub fn save(&self, stem: &Path) -> Result<Vec<PathBuf>> {
         if stem.file_name().is_none() {
             return Err(ReportError::NoFileName {

@@ -96,7 +96,7 @@ pub(crate) enum TickFormat {
     Fixed { decimals: usize, zero: f64 },
     /// Scientific with a given number of significant digits.
     Scientific { significant: usize, zero: f64 },
-    /// Each label on its own (log axes: ticks are 1, 2, 5 × 10^k and alike).
+    /// Each label on its own (log axes: ticks are 1, 2, 5 × 10ᵏ and alike).
     Independent,
 }
 
