@@ -50,6 +50,7 @@ pub mod montecarlo;
 pub mod pce;
 pub mod quadrature;
 pub mod simulate;
+pub mod stability;
 pub mod stats;
 pub mod system;
 pub mod tensor;
