@@ -153,9 +153,19 @@ fn launch_writes_every_output() {
     assert_eq!(sobol.lines().count(), 1 + 2401 * 16);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["gpc"]["terms"], 15);
-    assert!(summary["gpc"]["flops_per_step"].as_u64().unwrap() > 0);
-    assert_eq!(summary["mc"]["samples"], 2000);
+    assert_eq!(summary["gpc"]["method"]["name"], "galerkin");
+    assert_eq!(summary["gpc"]["method"]["terms"], 15);
+    assert_eq!(summary["gpc"]["exactness"]["exact"], true);
+    assert!(summary["gpc"]["cost"]["flops_per_step"].as_u64().unwrap() > 0);
+    assert_eq!(summary["mc"]["method"]["name"], "monte_carlo");
+    assert_eq!(summary["mc"]["method"]["samples"], 2000);
+    assert_eq!(summary["mc"]["cost"]["model_evaluations"], 2000);
+    assert!(
+        summary["mc"]["error_estimate"]["mean_at_end"][0]
+            .as_f64()
+            .unwrap()
+            > 0.0
+    );
     assert!(
         summary["at_t_end"]["omega_e"]["mc"]["mean"]
             .as_f64()
