@@ -2,14 +2,16 @@
 //!
 //! Two stages:
 //!
-//! 1. [`build`] resolves names in an [`Ast`] against a [`Scope`] into a [`Node`]: constants become
-//!    numbers, inputs and states become indices, lets become shared references to their own
-//!    compiled nodes. Constant subexpressions are folded here, and every check that has a column
+//! 1. [`build`] resolves names in an [`Ast`] against a [`Scope`] into a [`Node`]: constants (and
+//!    `dt`) become numbers, inputs and states become indices, lets become shared references to
+//!    their own compiled nodes. Constant subexpressions are folded here, and every check that has a column
 //!    happens here (names allowed in the context, exponents, division by zero, size limits).
 //! 2. [`Expander`] multiplies a node out into a [`Sum`] of products
 //!    `coefficient × time factor × input monomial × state monomial × opaque factors`, and
 //!    [`Assembler`] turns each product into a [`Term`] (no opaque factor) or a
 //!    [`NonPolynomialTerm`] (with one), sharing identical time factors as one [`TimeFunction`].
+//!    Time factors are functions of the stage time `t` and the step index `k_step`; both are
+//!    passed through to the engine's closures, `(t, k)` and `(t, k, inputs, states)`.
 
 use crate::error::{Context, ExpressionProblem, NameRole};
 use crate::expr::{Ast, BinaryOp, Function, integer_exponent};
@@ -65,7 +67,7 @@ pub struct LetDef {
 pub struct Flags {
     /// On an input or a state.
     pub uncertain: bool,
-    /// On `t`.
+    /// On `t` or `k_step`.
     pub timed: bool,
 }
 
@@ -110,7 +112,10 @@ impl Op {
 #[derive(Debug, Clone)]
 pub enum Node {
     Const(f64),
+    /// `t`, the stage time.
     Time,
+    /// `k_step`, the index of the step being taken.
+    StepIndex,
     Input(Var),
     State(Var),
     /// A let, referred to at `column`.
@@ -159,26 +164,28 @@ pub fn format_number(x: f64) -> String {
 }
 
 impl Node {
-    /// Value at time `t` with input values `inputs` and state values `states`.
-    pub fn eval(&self, t: f64, inputs: &[f64], states: &[f64]) -> f64 {
+    /// Value at stage time `t` of step `k` with input values `inputs` and state values `states`.
+    pub fn eval(&self, t: f64, k: usize, inputs: &[f64], states: &[f64]) -> f64 {
         match self {
             Node::Const(c) => *c,
             Node::Time => t,
+            Node::StepIndex => k as f64,
             Node::Input(v) => inputs[v.index],
             Node::State(v) => states[v.index],
-            Node::Let { def, .. } => def.node.eval(t, inputs, states),
-            Node::Neg(a) => -a.eval(t, inputs, states),
-            Node::Binary { op, lhs, rhs, .. } => {
-                op.apply(lhs.eval(t, inputs, states), rhs.eval(t, inputs, states))
-            }
-            Node::PowInt { base, exponent, .. } => base.eval(t, inputs, states).powi(*exponent),
+            Node::Let { def, .. } => def.node.eval(t, k, inputs, states),
+            Node::Neg(a) => -a.eval(t, k, inputs, states),
+            Node::Binary { op, lhs, rhs, .. } => op.apply(
+                lhs.eval(t, k, inputs, states),
+                rhs.eval(t, k, inputs, states),
+            ),
+            Node::PowInt { base, exponent, .. } => base.eval(t, k, inputs, states).powi(*exponent),
             Node::PowReal { base, exponent } => base
-                .eval(t, inputs, states)
-                .powf(exponent.eval(t, inputs, states)),
+                .eval(t, k, inputs, states)
+                .powf(exponent.eval(t, k, inputs, states)),
             Node::Call { function, args } => {
                 let mut values = [f64::NAN; 2];
                 for (slot, arg) in values.iter_mut().zip(args) {
-                    *slot = arg.eval(t, inputs, states);
+                    *slot = arg.eval(t, k, inputs, states);
                 }
                 function.apply(&values[..args.len().min(2)])
             }
@@ -189,7 +196,7 @@ impl Node {
     pub fn flags(&self) -> Flags {
         match self {
             Node::Const(_) => Flags::default(),
-            Node::Time => Flags {
+            Node::Time | Node::StepIndex => Flags {
                 uncertain: false,
                 timed: true,
             },
@@ -213,7 +220,7 @@ impl Node {
     /// Adds the inputs and states it depends on.
     fn dependencies(&self, inputs: &mut BTreeSet<usize>, states: &mut BTreeSet<usize>) {
         match self {
-            Node::Const(_) | Node::Time => {}
+            Node::Const(_) | Node::Time | Node::StepIndex => {}
             Node::Input(v) => {
                 inputs.insert(v.index);
             }
@@ -239,6 +246,7 @@ impl Node {
             Node::Const(c) if c.is_sign_negative() => PREC_NEG,
             Node::Const(_)
             | Node::Time
+            | Node::StepIndex
             | Node::Input(_)
             | Node::State(_)
             | Node::Let { .. }
@@ -275,6 +283,7 @@ impl Node {
         match self {
             Node::Const(c) => out.push_str(&format_number(*c)),
             Node::Time => out.push('t'),
+            Node::StepIndex => out.push_str("k_step"),
             Node::Input(v) | Node::State(v) => out.push_str(&v.name),
             Node::Let { def, .. } => out.push_str(&def.name),
             Node::Neg(a) => {
@@ -331,6 +340,8 @@ pub struct Scope<'a> {
     pub states: &'a [Arc<str>],
     /// Compiled lets (`None` while not yet compiled).
     pub lets: &'a [Option<Arc<LetDef>>],
+    /// The time step, once the time grid is known (it is, wherever `dt` is allowed).
+    pub dt: Option<f64>,
     pub context: Context,
 }
 
@@ -359,18 +370,32 @@ impl Scope<'_> {
         let unknown = || ExpressionProblem::UnknownName {
             name: name.to_string(),
         };
-        if name == "t" {
-            return if self.context == Context::Rate {
-                Ok(leaf(Node::Time))
-            } else {
-                Err(not_allowed(NameRole::Time))
-            };
+        match name {
+            "t" | "k_step" => {
+                let (role, node) = if name == "t" {
+                    (NameRole::Time, Node::Time)
+                } else {
+                    (NameRole::StepIndex, Node::StepIndex)
+                };
+                return if self.context == Context::Rate {
+                    Ok(leaf(node))
+                } else {
+                    Err(not_allowed(role))
+                };
+            }
+            "dt" => {
+                return match (self.context, self.dt) {
+                    (Context::Initial | Context::Rate, Some(dt)) => Ok(leaf(Node::Const(dt))),
+                    _ => Err(not_allowed(NameRole::TimeStep)),
+                };
+            }
+            _ => {}
         }
         let symbol = *self.symbols.get(name).ok_or_else(unknown)?;
         let allowed = match symbol.role {
             NameRole::Constant => true,
             NameRole::Input => matches!(self.context, Context::Initial | Context::Rate),
-            NameRole::Time | NameRole::Let | NameRole::State => self.context == Context::Rate,
+            _ => self.context == Context::Rate,
         };
         if !allowed {
             return Err(not_allowed(symbol.role));
@@ -408,7 +433,8 @@ impl Scope<'_> {
                 }),
                 None => Err(unknown()),
             },
-            NameRole::Time => Ok(leaf(Node::Time)),
+            // Predefined names are resolved above and never in the symbol table.
+            _ => Err(unknown()),
         }
     }
 }
@@ -630,7 +656,7 @@ fn power(
 pub struct Key {
     pub states: Monomial,
     pub inputs: Monomial,
-    /// `(atom, power)`, sorted: deterministic factors of `t` (see [`Interner`]).
+    /// `(atom, power)`, sorted: deterministic factors of `t` and `k_step` (see [`Interner`]).
     pub time: Vec<(usize, i32)>,
     /// `(opaque factor, power)`, sorted: non-polynomial factors of inputs and states.
     pub opaque: Vec<(usize, u32)>,
@@ -777,8 +803,8 @@ impl Sum {
     }
 }
 
-/// Deterministic factors of `t` ("atoms") and non-polynomial factors ("opaque"), each stored
-/// once under its text.
+/// Deterministic factors of `t` and `k_step` ("atoms") and non-polynomial factors ("opaque"),
+/// each stored once under its text.
 #[derive(Default)]
 pub struct Interner {
     atoms: Factors,
@@ -863,8 +889,9 @@ impl Expander<'_> {
         let flags = node.flags();
         if !flags.uncertain {
             if !flags.timed {
-                // Deterministic nodes without `t` were folded to constants when built.
-                return Sum::constant(node.eval(0.0, &[], &[])).check(1);
+                // Deterministic nodes without `t` and `k_step` were folded to constants when
+                // built.
+                return Sum::constant(node.eval(0.0, 0, &[], &[])).check(1);
             }
             let factor = self.det_factor(node)?;
             return Ok(Sum::single(
@@ -964,7 +991,9 @@ impl Expander<'_> {
             },
             Node::PowInt { .. } | Node::PowReal { .. } | Node::Call { .. } => Ok(self.opaque(node)),
             // Deterministic, handled above; answer anyway rather than panic.
-            Node::Const(_) | Node::Time => Sum::constant(node.eval(0.0, &[], &[])).check(1),
+            Node::Const(_) | Node::Time | Node::StepIndex => {
+                Sum::constant(node.eval(0.0, 0, &[], &[])).check(1)
+            }
         }
     }
 
@@ -980,7 +1009,7 @@ impl Expander<'_> {
     }
 
     /// `coefficient × Π atom^power` for a deterministic node: products, quotients and integer
-    /// powers are taken apart, anything else that depends on `t` is an atom.
+    /// powers are taken apart, anything else that depends on `t` or `k_step` is an atom.
     fn det_factor(&mut self, node: &Node) -> Result<DetFactor, Located> {
         let (factor, column) = match node {
             Node::Const(c) => (
@@ -1133,10 +1162,10 @@ impl Assembler {
         let factors = self.time_nodes(time);
         let i = self.time_functions.len();
         self.time_functions
-            .push(TimeFunction::new(description, move |t, _step| {
-                factors
-                    .iter()
-                    .fold(1.0, |acc, (node, p)| acc * node.eval(t, &[], &[]).powi(*p))
+            .push(TimeFunction::new(description, move |t, step| {
+                factors.iter().fold(1.0, |acc, (node, p)| {
+                    acc * node.eval(t, step, &[], &[]).powi(*p)
+                })
             }));
         self.time_function_index.insert(time.to_vec(), i);
         i
@@ -1187,13 +1216,13 @@ impl Assembler {
             parts.join("*"),
             inputs.into_iter().collect(),
             states.into_iter().collect(),
-            move |t, _step, u, x| {
+            move |t, step, u, x| {
                 let mut v = coefficient * input_monomial.eval(u) * state_monomial.eval(x);
                 for (node, p) in &time {
-                    v *= node.eval(t, u, x).powi(*p);
+                    v *= node.eval(t, step, u, x).powi(*p);
                 }
                 for (node, p) in &opaque {
-                    v *= node.eval(t, u, x).powi(*p);
+                    v *= node.eval(t, step, u, x).powi(*p);
                 }
                 v
             },
@@ -1250,6 +1279,7 @@ mod tests {
             inputs: &n.inputs,
             states: &n.states,
             lets: &[],
+            dt: Some(0.25),
             context: Context::Rate,
         };
         let ast = parse(text).map_err(|e| e.to_string())?;
@@ -1261,6 +1291,8 @@ mod tests {
             Just("y".to_string()),
             Just("k".to_string()),
             Just("t".to_string()),
+            Just("k_step".to_string()),
+            Just("dt".to_string()),
             Just("c".to_string()),
             (0u32..20).prop_map(|n| format!("{}", f64::from(n) / 8.0)),
         ];
@@ -1279,7 +1311,8 @@ mod tests {
                 inner.clone().prop_map(|a| format!("t^({a})")),
                 inner.clone().prop_map(|a| format!("-{a}")),
                 inner.clone().prop_map(|a| format!("-({a})")),
-                (inner.clone(), inner).prop_map(|(a, b)| format!("max({a}, sin({b}))")),
+                (inner.clone(), inner.clone()).prop_map(|(a, b)| format!("max({a}, sin({b}))")),
+                inner.prop_map(|a| format!("round({a})")),
             ]
         })
     }
@@ -1290,13 +1323,13 @@ mod tests {
         /// The text of a node parses back to a node with the same text and the same value:
         /// texts identify atoms and opaque factors, so this must hold.
         #[test]
-        fn node_text_round_trips(text in expression(), y in -2.0f64..2.0, k in -2.0f64..2.0, t in 0.0f64..2.0) {
+        fn node_text_round_trips(text in expression(), y in -2.0f64..2.0, k in -2.0f64..2.0, t in 0.0f64..2.0, step in 0usize..10) {
             let n = names();
             let Ok(node) = compile(&text, &n) else { return Ok(()) };
             let printed = node.text();
             let again = compile(&printed, &n).map_err(|e| TestCaseError::fail(format!("{printed}: {e}")))?;
             prop_assert_eq!(&again.text(), &printed);
-            let (a, b) = (node.eval(t, &[k], &[y]), again.eval(t, &[k], &[y]));
+            let (a, b) = (node.eval(t, step, &[k], &[y]), again.eval(t, step, &[k], &[y]));
             prop_assert!(a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()), "{} -> {}: {} vs {}", text, printed, a, b);
         }
     }
@@ -1318,6 +1351,8 @@ mod tests {
             ("t - c", "t - (-0.75)"),
             ("1e-7*t + 1e20", "1e-7*t + 1e20"),
             ("y^-2", "y^(-2)"),
+            ("k_step - round(2/dt)", "k_step - 8"),
+            ("round(t)*k_step^2", "round(t)*k_step^2"),
         ] {
             assert_eq!(compile(text, &n).unwrap().text(), printed, "{text}");
         }

@@ -1,6 +1,6 @@
 //! Errors of model files: where (file, table, key) and what, displayed on one line.
 
-use crate::expr::{ExprErrorKind, Function};
+use crate::expr::{ExprErrorKind, Function, RESERVED_NAMES};
 use gpcsim::distribution::DistributionError;
 use gpcsim::system::{SystemError, TimeGridError};
 use std::fmt;
@@ -109,11 +109,21 @@ impl fmt::Display for Location {
 
 /// What a name stands for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum NameRole {
+    /// The time `t`.
     Time,
+    /// The step index `k_step`.
+    StepIndex,
+    /// The time step `dt`.
+    TimeStep,
+    /// A `[constants]` entry.
     Constant,
+    /// An `[[input]]`.
     Input,
+    /// A `[let]` entry.
     Let,
+    /// A `[[state]]`.
     State,
 }
 
@@ -131,6 +141,8 @@ impl fmt::Display for NameRole {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
             NameRole::Time => "time",
+            NameRole::StepIndex => "step index",
+            NameRole::TimeStep => "time step",
             NameRole::Constant => "constant",
             NameRole::Input => "input",
             NameRole::Let => "let",
@@ -141,12 +153,13 @@ impl fmt::Display for NameRole {
 
 /// Where an expression stands, which decides the names it may use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum Context {
     /// A `[constants]` value: numbers and earlier constants.
     Constant,
     /// A distribution parameter or a `[time]` value: constants.
     Parameter,
-    /// A state's `initial`: constants and inputs.
+    /// A state's `initial`: constants, inputs and `dt`.
     Initial,
     /// A `[let]` value or a state's `rate`: everything.
     Rate,
@@ -157,7 +170,7 @@ impl fmt::Display for Context {
         f.write_str(match self {
             Context::Constant => "a constant (allowed: numbers and earlier constants)",
             Context::Parameter => "a parameter (allowed: numbers and constants)",
-            Context::Initial => "an initial value (allowed: numbers, constants and inputs)",
+            Context::Initial => "an initial value (allowed: numbers, constants, inputs and dt)",
             Context::Rate => "a rate",
         })
     }
@@ -165,13 +178,17 @@ impl fmt::Display for Context {
 
 /// What is wrong in an expression, beyond its syntax.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum ExpressionProblem {
     /// The text does not parse.
     #[error("{0}")]
     Syntax(ExprErrorKind),
     #[error("unknown name \"{name}\"")]
     UnknownName { name: String },
-    #[error("{role} \"{name}\" is not allowed in {context}")]
+    #[error(
+        "{role} \"{name}\" is not allowed in {context}{}",
+        not_allowed_note(*role, *context)
+    )]
     NotAllowed {
         name: String,
         role: NameRole,
@@ -209,6 +226,17 @@ impl From<ExprErrorKind> for ExpressionProblem {
     }
 }
 
+/// Why a name is refused where it stands, where the reason is not obvious.
+fn not_allowed_note(role: NameRole, context: Context) -> &'static str {
+    match (role, context) {
+        (NameRole::TimeStep, Context::Constant | Context::Parameter) => {
+            "; dt is set by [time], whose values may be expressions of constants, so only \
+             initial values, lets and rates may use it"
+        }
+        _ => "",
+    }
+}
+
 /// Quotes an expression's text on one line.
 fn quoted(text: &str) -> String {
     format!("\"{}\"", text.escape_debug())
@@ -221,6 +249,7 @@ fn one_line(message: &str) -> String {
 
 /// What is wrong with a model file.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum ModelErrorKind {
     #[error("cannot read file: {}", one_line(message))]
     Io { message: String },
@@ -258,7 +287,11 @@ pub enum ModelErrorKind {
     NotFinite { value: f64 },
     #[error("name \"{name}\" is already used by {}", first.with_article())]
     DuplicateName { name: String, first: NameRole },
-    #[error("name \"{name}\" is reserved ({})", reserved_reason(name))]
+    #[error(
+        "name \"{name}\" is reserved ({}; reserved: {} and the function names)",
+        reserved_reason(name),
+        RESERVED_NAMES.join(", ")
+    )]
     ReservedName { name: String },
     #[error("\"{name}\" is not a valid name (letters, digits and '_', not starting with a digit)")]
     InvalidName { name: String },
@@ -284,9 +317,11 @@ pub enum ModelErrorKind {
 }
 
 fn reserved_reason(name: &str) -> &'static str {
-    if Function::from_name(name).is_some() {
-        "a function name"
-    } else {
-        "the time variable"
+    match name {
+        "t" => "the time variable",
+        "k_step" => "the step index",
+        "dt" => "the time step",
+        _ if Function::from_name(name).is_some() => "a function name",
+        _ => "a predefined name",
     }
 }

@@ -11,7 +11,7 @@
 //! primary    = number | call | name | "(" , sum , ")" ;
 //! call       = function , "(" , [ sum , { "," , sum } ] , ")" ;
 //! function   = "exp" | "log" | "sqrt" | "sin" | "cos" | "tanh" | "abs"
-//!            | "min" | "max" | "step" ;
+//!            | "min" | "max" | "step" | "round" ;
 //! name       = letter , { letter | digit | "_" } ;              (* letter includes "_" *)
 //! number     = digits , [ "." , [ digits ] ] , [ exponent ]
 //!            | "." , digits , [ exponent ] ;
@@ -20,8 +20,15 @@
 //!
 //! Consequences, as in mathematics: `-2^2` is `-(2^2) = -4`, `2^3^2` is `2^(3^2) = 512`,
 //! `a-b-c` is `(a-b)-c`, and `2^-1` is `0.5`. `step(x)` is 1 for `x >= 0` and 0 otherwise (also
-//! 0 for NaN); `min` and `max` take two arguments, every other function one. There is no
-//! implicit multiplication (`2x` is an error) and no unary plus.
+//! 0 for NaN); `round(x)` is the nearest integer, halves away from zero (`round(2.5) = 3`,
+//! `round(-2.5) = -3`, as [`f64::round`]); `min` and `max` take two arguments, every other
+//! function one. There is no implicit multiplication (`2x` is an error) and no unary plus.
+//!
+//! Names are resolved by whoever evaluates the tree. In model files, [`RESERVED_NAMES`] are
+//! predefined: `t` the time, `k_step` the index $k$ of the step being taken ($t_k = k\,\Delta t$;
+//! the same at every Runge–Kutta stage of a step, while `t` moves with the stages) and `dt` the
+//! time step $\Delta t$ of `[time]`; no constant, input, let or state may take these names or a
+//! function's name.
 //!
 //! Columns in errors are 1-based and count characters (not bytes) from the start of the text.
 //! The parser never panics and never recurses without bound: a tree deeper than [`MAX_DEPTH`]
@@ -33,24 +40,46 @@ use std::fmt;
 /// Largest depth of a parsed tree (and of the parser's recursion).
 pub const MAX_DEPTH: usize = 256;
 
+/// The names predefined in model files: the time `t`, the step index `k_step` and the time step
+/// `dt` (see the module documentation).
+pub const RESERVED_NAMES: [&str; 3] = ["t", "k_step", "dt"];
+
+/// The function names, space-separated, for messages.
+fn function_names() -> String {
+    Function::ALL.map(Function::name).join(" ")
+}
+
 /// A built-in function.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[non_exhaustive]
 pub enum Function {
+    /// `exp(x)`.
     Exp,
+    /// `log(x)`, the natural logarithm.
     Log,
+    /// `sqrt(x)`.
     Sqrt,
+    /// `sin(x)`.
     Sin,
+    /// `cos(x)`.
     Cos,
+    /// `tanh(x)`.
     Tanh,
+    /// `abs(x)`.
     Abs,
+    /// `min(x, y)`.
     Min,
+    /// `max(x, y)`.
     Max,
+    /// `step(x)`: 1 for `x >= 0`, else 0 (also for NaN).
     Step,
+    /// `round(x)`: the nearest integer, halves away from zero ([`f64::round`]).
+    Round,
 }
 
 impl Function {
     /// Every function, in the order of the grammar.
-    pub const ALL: [Function; 10] = [
+    pub const ALL: [Function; 11] = [
         Function::Exp,
         Function::Log,
         Function::Sqrt,
@@ -61,6 +90,7 @@ impl Function {
         Function::Min,
         Function::Max,
         Function::Step,
+        Function::Round,
     ];
 
     /// The function of that name, if any.
@@ -68,6 +98,7 @@ impl Function {
         Function::ALL.into_iter().find(|f| f.name() == name)
     }
 
+    /// The name in the grammar.
     pub fn name(self) -> &'static str {
         match self {
             Function::Exp => "exp",
@@ -80,6 +111,7 @@ impl Function {
             Function::Min => "min",
             Function::Max => "max",
             Function::Step => "step",
+            Function::Round => "round",
         }
     }
 
@@ -112,6 +144,7 @@ impl Function {
                     0.0
                 }
             }
+            Function::Round => x.round(),
         }
     }
 }
@@ -266,7 +299,7 @@ pub enum ExprErrorKind {
     UnmatchedParenthesis,
     #[error("trailing input: {found} after a complete expression")]
     TrailingInput { found: String },
-    #[error("unknown function \"{name}\" (functions: exp log sqrt sin cos tanh abs min max step)")]
+    #[error("unknown function \"{name}\" (functions: {})", function_names())]
     UnknownFunction { name: String },
     #[error("function {function} takes {expected} argument(s), got {found}")]
     WrongArgumentCount {

@@ -23,12 +23,13 @@
 //! high = 1.0
 //!
 //! [let]                            # named expressions, substituted where used; may use t,
-//! rate_scale = "1.0"               # constants, inputs, states and other lets; no cycles
+//! rate_scale = "1.0"               # k_step, dt, constants, inputs, states and other lets
+//!                                  # (no cycles)
 //!
 //! [[state]]                        # states, in this order
 //! name = "y"
-//! initial = "y0"                   # number, or expression of constants and inputs
-//! rate = "-k*y*rate_scale"         # expression of t, constants, inputs, states, lets
+//! initial = "y0"                   # number, or expression of constants, inputs and dt
+//! rate = "-k*y*rate_scale"         # expression of t, k_step, dt, constants, inputs, states, lets
 //! unit = "m"                       # optional, for axis labels
 //! ```
 //!
@@ -36,13 +37,27 @@
 //! with `name`, `initial` and `rate`; each input needs `name`, `distribution` and that
 //! distribution's parameters. Every table refuses unknown keys. Distribution parameters and
 //! `[time]` values may be numbers or expressions of constants. Constants, inputs, lets and
-//! states share one namespace; `t` and the function names are reserved. Lets may refer to each
-//! other in any order as long as they form no cycle.
+//! states share one namespace; the predefined names `t`, `k_step` and `dt`
+//! ([`expr::RESERVED_NAMES`]) and the function names are reserved. Lets may refer to each other
+//! in any order as long as they form no cycle.
+//!
+//! ## Time, step index and time step
+//!
+//! * `t` is the time at which the right-hand side is evaluated: $t_k = k\,\Delta t$ under
+//!   Euler, and the stage times $t_k$, $t_k + \Delta t/2$, $t_k + \Delta t$ under RK4.
+//! * `k_step` is the index $k$ of the step being taken, the same at every stage of the step
+//!   (0 in the first step). Switching on `k_step` rather than on `t` keeps a switch at one place
+//!   in the step whatever the integrator: `step(k_step - round(t_shift/dt))` is on from step
+//!   $\operatorname{round}(t_\text{shift}/\Delta t)$ at all its stages, while
+//!   `step(t - t_shift)` may switch between the stages of a step.
+//! * `dt` is the time step of `[time]`, a number. Initial values, lets and rates may use it;
+//!   constants, distribution parameters and `[time]` values may not (`[time]` values may be
+//!   expressions of constants, so a constant of `dt` could be circular).
 //!
 //! ## Expressions
 //!
 //! The grammar is in [`expr`]: numbers, names, `+ - * /`, `^`, unary minus, parentheses and the
-//! functions `exp log sqrt sin cos tanh abs min max step`.
+//! functions `exp log sqrt sin cos tanh abs min max step round`.
 //!
 //! ## Compilation into a [`System`]
 //!
@@ -50,21 +65,23 @@
 //! let), *deterministic* otherwise; a deterministic quantity is *constant* unless it uses `t`.
 //!
 //! 1. **Folding.** Every constant subexpression is evaluated to a number (`sin(theta)`,
-//!    `R_1*R_fd`, `2^3`). A constant that is not finite (`log(0)`, `1e200^2`) and a division by
+//!    `R_1*R_fd`, `2^3`, `round(t_shift/dt)`). A constant that is not finite (`log(0)`, `1e200^2`) and a division by
 //!    a constant zero are errors.
 //! 2. **Expansion.** Each rate and initial value is multiplied out into a sum of products
 //!    $c \cdot g(t) \cdot u^a \cdot x^b \cdot h$: `+`, `-`, `*`, unary minus and
 //!    `(...)^n` for a constant integer $0 \le n \le 100$ are expanded; lets are expanded once
 //!    and substituted. Products of any number of uncertain factors stay polynomial
 //!    (`d*omega_e*omega_s` is input monomial $d$ times state monomial $\omega_e\omega_s$).
-//! 3. **Time factors.** A deterministic subexpression that uses `t` is kept whole, except that
-//!    products, quotients and integer powers of such factors are taken apart: `700*(t - 2)`
-//!    becomes coefficient 700 times the factor `t - 2`, `1/t` the factor `t^(-1)`. The product
-//!    of the factors of a term is its [`TimeFunction`](gpcsim::system::TimeFunction), shared
-//!    by every term with the same factors (so `step(t - 2)` is one function however often it
-//!    appears). Time functions depend on `t` only, not on the step index.
+//! 3. **Time factors.** A deterministic subexpression that uses `t` or `k_step` is kept whole,
+//!    except that products, quotients and integer powers of such factors are taken apart:
+//!    `700*(t - 2)` becomes coefficient 700 times the factor `t - 2`, `1/t` the factor `t^(-1)`.
+//!    The product of the factors of a term is its
+//!    [`TimeFunction`](gpcsim::system::TimeFunction) $g(t, k)$, shared by every term with the
+//!    same factors (so `step(k_step - 2000)` is one function however often it appears). Time
+//!    functions receive the stage time `t` and the step index `k_step` from the integrator;
+//!    so do the non-polynomial terms below.
 //! 4. **Non-polynomial factors.** A function of an uncertain argument (`sin(x1)`, `exp(-k*y)`,
-//!    `step(y)`), a division by an uncertain quantity (`1/y`) or a negative integer power of one
+//!    `step(y)`, `round(k)`), a division by an uncertain quantity (`1/y`) or a negative integer power of one
 //!    (`y^-2`) is an opaque factor $h$; a product that contains one becomes a
 //!    [`NonPolynomialTerm`](gpcsim::system::NonPolynomialTerm) evaluating the whole product,
 //!    coefficient included, and listing the inputs and states it depends on. A deterministic base may have any exponent (`t^0.5`,
@@ -73,7 +90,8 @@
 //!    merged by adding coefficients; a product whose coefficient is exactly 0 is dropped (so a
 //!    constant `alpha_e = 0` removes the terms it multiplies).
 //!
-//! Initial values may use numbers, constants and inputs only (no `t`, states or lets). Limits
+//! Initial values may use numbers, constants, inputs and `dt` only (no `t`, `k_step`, states or
+//! lets). Limits
 //! that keep hostile files cheap: [`expr::MAX_DEPTH`] levels per expression, at most
 //! [`MAX_TERMS`] products per expansion, total degree [`MAX_DEGREE`] per monomial, and
 //! [`MAX_TOTAL_PAIRS`] products formed while multiplying out the whole model.

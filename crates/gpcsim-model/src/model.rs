@@ -279,6 +279,8 @@ struct Compiler<'a> {
     state_names: Vec<Arc<str>>,
     lets: Vec<Option<Arc<LetDef>>>,
     let_sums: Vec<Option<Sum>>,
+    /// The time step, once the grid is read.
+    dt: Option<f64>,
     assembler: Assembler,
 }
 
@@ -298,7 +300,7 @@ impl Compiler<'_> {
                 },
             ));
         }
-        if name == "t" || Function::from_name(name).is_some() {
+        if expr::RESERVED_NAMES.contains(&name) || Function::from_name(name).is_some() {
             return Err(self.report.error(
                 location,
                 ModelErrorKind::ReservedName {
@@ -327,6 +329,7 @@ impl Compiler<'_> {
             inputs: &self.input_names,
             states: &self.state_names,
             lets: &self.lets,
+            dt: self.dt,
             context,
         }
     }
@@ -368,7 +371,7 @@ impl Compiler<'_> {
         let node = build(&ast, &self.scope(context))
             .map_err(|(column, problem)| self.expression_error(location, text, column, problem))?;
         // Only constants are allowed here, so the node is folded to a number.
-        Ok(node.eval(0.0, &[], &[]))
+        Ok(node.eval(0.0, 0, &[], &[]))
     }
 
     /// The expansion of a number or an expression in `context`.
@@ -542,6 +545,7 @@ pub(crate) fn compile(text: &str, file: &str) -> Result<Model, ModelError> {
             .collect(),
         lets: vec![None; lets_raw.len()],
         let_sums: vec![None; lets_raw.len()],
+        dt: None,
         assembler: Assembler::new(
             inputs_raw
                 .iter()
@@ -656,6 +660,8 @@ pub(crate) fn compile(text: &str, file: &str) -> Result<Model, ModelError> {
             .with_record_every(record_every)
             .map_err(grid_error)?
     };
+
+    c.dt = Some(grid.dt());
 
     // Inputs.
     let mut inputs = Vec::with_capacity(inputs_raw.len());

@@ -4,7 +4,7 @@ use gpcsim_model::expr::{self, ExprErrorKind};
 use gpcsim_model::{ExpressionProblem, ModelErrorKind, embedded, parse};
 use proptest::prelude::*;
 
-const ALPHABET: &str = "[0-9a-z+\\-*/^().,e ]{0,60}";
+const ALPHABET: &str = "[0-9a-z_+\\-*/^().,e ]{0,60}";
 
 /// A model whose rate of `y` (or another slot) is `rate`; names y, z (states), k, u (inputs),
 /// a, b (constants), l (let).
@@ -162,7 +162,8 @@ fn lets_chained_deeply_are_bounded() {
     );
 }
 
-/// Random well-formed expressions over y, z (states), k, u (inputs), t and a (constant).
+/// Random well-formed expressions over y, z (states), k, u (inputs), t, k_step, dt and a
+/// (constant).
 fn expression() -> impl Strategy<Value = String> {
     let leaf = prop_oneof![
         Just("y".to_string()),
@@ -170,6 +171,8 @@ fn expression() -> impl Strategy<Value = String> {
         Just("k".to_string()),
         Just("u".to_string()),
         Just("t".to_string()),
+        Just("k_step".to_string()),
+        Just("dt".to_string()),
         Just("a".to_string()),
         (1u32..40).prop_map(|n| format!("{}", f64::from(n) / 16.0)),
     ];
@@ -190,6 +193,7 @@ fn expression() -> impl Strategy<Value = String> {
             inner.clone().prop_map(|a| format!("exp(cos({a}))")),
             inner.clone().prop_map(|a| format!("step({a} - 1)")),
             inner.clone().prop_map(|a| format!("sqrt(1 + ({a})^2)")),
+            inner.clone().prop_map(|a| format!("round(2*({a}))")),
             (inner.clone(), inner.clone()).prop_map(|(a, b)| format!("max({a}, {b})")),
             (inner.clone(), inner).prop_map(|(a, b)| format!("min({a}, abs({b}))")),
         ]
@@ -207,6 +211,7 @@ proptest! {
         k in 0.5f64..1.5,
         u in 0.5f64..1.5,
         t in 0.0f64..1.0,
+        step in 0usize..6,
         through_let in any::<bool>(),
     ) {
         let file = if through_let {
@@ -230,17 +235,22 @@ proptest! {
             }
         };
         let s = &model.system;
-        let want = expr::evaluate(&text, &[("y", y), ("z", z), ("k", k), ("u", u), ("t", t), ("a", 1.7)])
-            .unwrap();
+        // The step index is drawn apart from t: time functions must get it, not t/dt.
+        let kf = step as f64;
+        let want = expr::evaluate(
+            &text,
+            &[("y", y), ("z", z), ("k", k), ("u", u), ("t", t), ("k_step", kf), ("dt", 0.5), ("a", 1.7)],
+        )
+        .unwrap();
         let rate = &s.rates[0];
-        let got = rate.eval(&s.time_functions, t, 0, &[k, u], &[y, z]);
+        let got = rate.eval(&s.time_functions, t, step, &[k, u], &[y, z]);
         // Expansion reorders sums: compare at the scale of the expanded terms.
         let scale: f64 = 1.0 + want.abs()
             + rate.terms.iter().map(|term| {
-                let g = term.time_function.map_or(1.0, |i| s.time_functions[i].eval(t, 0));
+                let g = term.time_function.map_or(1.0, |i| s.time_functions[i].eval(t, step));
                 (term.coefficient * g * term.inputs.eval(&[k, u]) * term.states.eval(&[y, z])).abs()
             }).sum::<f64>()
-            + rate.nonpolynomial.iter().map(|h| h.eval(t, 0, &[k, u], &[y, z]).abs()).sum::<f64>();
+            + rate.nonpolynomial.iter().map(|h| h.eval(t, step, &[k, u], &[y, z]).abs()).sum::<f64>();
         prop_assert!(
             (got - want).abs() <= 1e-11 * scale,
             "{}: compiled {} direct {} (scale {})", text, got, want, scale

@@ -4,6 +4,7 @@ mod errors;
 mod expressions;
 mod fuzz;
 mod golden;
+mod language;
 mod models;
 
 /// A small deterministic generator (SplitMix64), so tests need no extra dependency.
