@@ -238,8 +238,8 @@ fn truck_structure_after_compilation() {
     // Three time functions, shared by all rates.
     assert_eq!(s.time_functions.len(), 3);
     let t_fn = find_time_function(s, "t");
-    let step = find_time_function(s, "step(t - 2)");
-    let ramp = find_time_function(s, "(t - 2)*step(t - 2)");
+    let step = find_time_function(s, "step(k_step - 2000)");
+    let ramp = find_time_function(s, "(t - 2)*step(k_step - 2000)");
 
     // omega_e: k11*(u1*t + u2) + k12*we^2 + k13*we*ws + k14*ws^2, exactly these five terms.
     let r = &s.rates[we];
@@ -304,20 +304,28 @@ fn truck_structure_after_compilation() {
 fn truck_clutch_switches_at_the_spec_step() {
     let m = model("truck-launch");
     let s = &m.system;
-    let step = &s.time_functions[find_time_function(s, "step(t - 2)")];
-    let ramp = &s.time_functions[find_time_function(s, "(t - 2)*step(t - 2)")];
+    let step = &s.time_functions[find_time_function(s, "step(k_step - 2000)")];
+    let ramp = &s.time_functions[find_time_function(s, "(t - 2)*step(k_step - 2000)")];
     let t_shift = m.constant("t_shift").unwrap();
-    let k_shift = (t_shift / s.grid.dt()).round() as usize;
+    let dt = s.grid.dt();
+    let k_shift = (t_shift / dt).round() as usize;
     assert_eq!(k_shift, 2000);
+    assert_eq!(m.constant("omega_e0"), Some(75.0));
     for k in 0..=s.grid.steps() {
-        let t = s.grid.time(k);
         let on = k >= k_shift;
-        assert_eq!(step.eval(t, k), if on { 1.0 } else { 0.0 }, "k = {k}");
-        assert_eq!(
-            ramp.eval(t, k),
-            if on { t - t_shift } else { 0.0 },
-            "k = {k}"
-        );
+        // At every stage time of step k (RK4: t_k, t_k + dt/2, t_k + dt): on by k, ramp by t.
+        for t in [
+            s.grid.time(k),
+            s.grid.time(k) + 0.5 * dt,
+            s.grid.time(k) + dt,
+        ] {
+            assert_eq!(step.eval(t, k), if on { 1.0 } else { 0.0 }, "k = {k}");
+            assert_eq!(
+                ramp.eval(t, k),
+                if on { t - t_shift } else { 0.0 },
+                "k = {k}, t = {t}"
+            );
+        }
     }
 }
 
