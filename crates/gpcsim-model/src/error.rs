@@ -6,10 +6,15 @@ use gpcsim::system::{SystemError, TimeGridError};
 use std::fmt;
 
 /// A model file was refused. Displays as one line: file, table and key, then the problem, e.g.
-/// `models/x.toml: [[state]] "y" key rate: unknown name "kk" at column 2 of "-kk*y"`.
+/// `models/x.toml: [[state]] "y" key rate: unknown name "kk" at column 2 of "-kk*y"`, or for
+/// an override, its origin and name, e.g.
+/// `params.toml: I_ee: "I_ee" is not a constant of models/x.toml, ... (did you mean "I_e"?)`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelError {
-    /// The file label given to [`crate::parse`] (the path for [`crate::load`]).
+    /// The file label given to [`crate::parse`] (the path for [`crate::load`]). For an error in
+    /// the overrides, their origin ([`crate::Overrides::origin`]); for an error in the model
+    /// file that may come from the overrides (a derived value that became invalid), the file
+    /// label followed by ` (with overrides from ORIGIN)`.
     pub file: String,
     pub location: Location,
     pub kind: ModelErrorKind,
@@ -28,7 +33,8 @@ impl fmt::Display for ModelError {
 impl std::error::Error for ModelError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match &self.kind {
-            ModelErrorKind::Distribution { error } => Some(error),
+            ModelErrorKind::Distribution { error }
+            | ModelErrorKind::OverriddenDistribution { error, .. } => Some(error),
             ModelErrorKind::TimeGrid { error } => Some(error),
             ModelErrorKind::System { error } => Some(error),
             _ => None,
@@ -38,6 +44,7 @@ impl std::error::Error for ModelError {
 
 /// A table of a model file.
 #[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum Table {
     /// The file as a whole (reading it, TOML syntax).
     File,
@@ -56,6 +63,8 @@ pub enum Table {
         index: usize,
         name: Option<String>,
     },
+    /// The overrides ([`crate::Overrides`]); the key is the override's name (`I_e`, `u1.std`).
+    Overrides,
 }
 
 impl fmt::Display for Table {
@@ -75,6 +84,7 @@ impl fmt::Display for Table {
             Table::Let => f.write_str("[let]"),
             Table::Input { index, name } => entry(f, "input", *index, name),
             Table::State { index, name } => entry(f, "state", *index, name),
+            Table::Overrides => f.write_str("overrides"),
         }
     }
 }
@@ -100,9 +110,10 @@ impl Location {
 
 impl fmt::Display for Location {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match &self.key {
-            Some(key) => write!(f, "{} key {key}", self.table),
-            None => write!(f, "{}", self.table),
+        match (&self.table, &self.key) {
+            (Table::Overrides, Some(key)) => f.write_str(key),
+            (table, Some(key)) => write!(f, "{table} key {key}"),
+            (table, None) => write!(f, "{table}"),
         }
     }
 }
@@ -314,6 +325,89 @@ pub enum ModelErrorKind {
     /// The compiled system failed its own validation (a bug of this crate if ever seen).
     #[error("compiled system is invalid: {error}")]
     System { error: SystemError },
+    /// An override names no constant of the model; `note` says what the name is instead, or
+    /// suggests a close name.
+    #[error("\"{name}\" is not a constant of {model}{note}")]
+    UnknownConstant {
+        /// The name given.
+        name: String,
+        /// The model file's label.
+        model: String,
+        /// Empty, or a remark starting with `,` or ` (`.
+        note: String,
+    },
+    /// An override names no input of the model.
+    #[error("\"{name}\" is not an input of {model}{note}")]
+    UnknownInput {
+        /// The name given.
+        name: String,
+        /// The model file's label.
+        model: String,
+        /// Empty, or a remark starting with ` (`.
+        note: String,
+    },
+    /// An override names a parameter the input's distribution does not have.
+    #[error(
+        "input \"{input}\" ({distribution}) has no parameter \"{key}\" (parameters: {})",
+        allowed.join(", ")
+    )]
+    UnknownParameter {
+        /// The input's name.
+        input: String,
+        /// Its distribution: `normal`, `uniform`, `gamma` or `beta`.
+        distribution: String,
+        /// The key given.
+        key: String,
+        /// The distribution's parameters.
+        allowed: &'static [&'static str],
+    },
+    /// An override names a `[time]` value that cannot be overridden.
+    #[error("\"{key}\" is not a [time] value that can be overridden (allowed: {})", allowed.join(", "))]
+    UnknownTimeValue {
+        /// The key given.
+        key: String,
+        /// The keys that can be overridden.
+        allowed: &'static [&'static str],
+    },
+    /// A params file's top-level name is both a constant and a `[time]` key.
+    #[error(
+        "\"{name}\" is both a constant of {model} and a [time] value: set one of them from code, \
+         with Overrides::constant or Overrides::time"
+    )]
+    AmbiguousOverride {
+        /// The name given.
+        name: String,
+        /// The model file's label.
+        model: String,
+    },
+    /// Two overrides set the same value.
+    #[error("set twice (first as {first})")]
+    DuplicateOverride {
+        /// The name of the first of them.
+        first: String,
+    },
+    /// An input's overridden parameters do not make a distribution.
+    #[error("invalid distribution for input \"{input}\" after the override: {error}")]
+    OverriddenDistribution {
+        /// The input's name.
+        input: String,
+        /// Why the parameters were refused.
+        error: DistributionError,
+    },
+    /// `record_every` was overridden by a number that is not a positive integer.
+    #[error("expected a positive integer, got {value}")]
+    NotAPositiveInteger {
+        /// The value given.
+        value: f64,
+    },
+    /// [`crate::embedded_with`] was given a name that is not an embedded model.
+    #[error("no embedded model \"{name}\" (embedded: {})", known.join(", "))]
+    UnknownEmbedded {
+        /// The name given.
+        name: String,
+        /// The embedded models.
+        known: &'static [&'static str],
+    },
 }
 
 fn reserved_reason(name: &str) -> &'static str {

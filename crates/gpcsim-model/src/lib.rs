@@ -96,6 +96,15 @@
 //! [`MAX_TERMS`] products per expansion, total degree [`MAX_DEGREE`] per monomial, and
 //! [`MAX_TOTAL_PAIRS`] products formed while multiplying out the whole model.
 //!
+//! ## Overrides
+//!
+//! [`Overrides`] set constants (derived ones included: the constants defined from them are
+//! recomputed), input distribution parameters and the `[time]` values `t_end`, `dt` and
+//! `record_every` by name, from code or from a params file
+//! ([`Overrides::from_toml_str`], [`Overrides::load`]); [`parse_with`], [`load_with`] and
+//! [`embedded_with`] compile a model with them and list what they changed in
+//! [`Model::overrides`]. A name the model does not have is an error.
+//!
 //! ## Errors
 //!
 //! A [`ModelError`] displays on one line with the file, the table and key, and for an
@@ -125,11 +134,13 @@ pub mod expr;
 mod compile;
 mod error;
 mod model;
+mod overrides;
 
 pub use compile::{MAX_DEGREE, MAX_TERMS, MAX_TOTAL_PAIRS, MAX_UNCERTAIN_EXPONENT};
 pub use error::{
     Context, ExpressionProblem, Location, ModelError, ModelErrorKind, NameRole, Table,
 };
+pub use overrides::{AppliedOverride, OverrideKind, Overrides, TIME_OVERRIDES};
 
 use gpcsim::system::System;
 use std::path::Path;
@@ -149,6 +160,8 @@ pub struct Model {
     pub initial_texts: Vec<String>,
     /// Each state's `rate` as written (numbers formatted).
     pub rate_texts: Vec<String>,
+    /// The overrides applied, in the order given (empty without overrides).
+    pub overrides: Vec<AppliedOverride>,
 }
 
 impl Model {
@@ -162,7 +175,14 @@ impl Model {
 }
 
 /// Reads and compiles the model file at `path`; errors name the file by its path.
-pub fn load(path: &Path) -> Result<Model, ModelError> {
+pub fn load(path: impl AsRef<Path>) -> Result<Model, ModelError> {
+    load_with(path, &Overrides::new())
+}
+
+/// Reads the model file at `path` and compiles it with `overrides` applied (see [`Overrides`]);
+/// errors name the file by its path, or the overrides by their origin.
+pub fn load_with(path: impl AsRef<Path>, overrides: &Overrides) -> Result<Model, ModelError> {
+    let path = path.as_ref();
     let label = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| ModelError {
         file: label.clone(),
@@ -171,12 +191,40 @@ pub fn load(path: &Path) -> Result<Model, ModelError> {
             message: e.to_string(),
         },
     })?;
-    parse(&text, &label)
+    parse_with(&text, &label, overrides)
 }
 
 /// Compiles the text of a model file; `file_label` names it in errors.
 pub fn parse(text: &str, file_label: &str) -> Result<Model, ModelError> {
-    model::compile(text, file_label)
+    parse_with(text, file_label, &Overrides::new())
+}
+
+/// Compiles the text of a model file with `overrides` applied (see [`Overrides`]);
+/// `file_label` names the file in errors, [`Overrides::origin`] the overrides. The applied
+/// overrides are listed in [`Model::overrides`].
+pub fn parse_with(
+    text: &str,
+    file_label: &str,
+    overrides: &Overrides,
+) -> Result<Model, ModelError> {
+    model::compile(text, file_label, overrides)
+}
+
+/// Compiles an embedded model file, by name as for [`embedded`], with `overrides` applied;
+/// errors name it `NAME.toml (embedded)`.
+pub fn embedded_with(name: &str, overrides: &Overrides) -> Result<Model, ModelError> {
+    let stem = name.strip_suffix(".toml").unwrap_or(name);
+    let Some(text) = embedded(stem) else {
+        return Err(ModelError {
+            file: name.to_string(),
+            location: Location::table(Table::File),
+            kind: ModelErrorKind::UnknownEmbedded {
+                name: name.to_string(),
+                known: EMBEDDED_NAMES,
+            },
+        });
+    };
+    parse_with(text, &format!("{stem}.toml (embedded)"), overrides)
 }
 
 const EMBEDDED: &[(&str, &str)] = &[

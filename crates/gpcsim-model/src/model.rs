@@ -6,6 +6,9 @@ use crate::error::{
     Context, ExpressionProblem, Location, ModelError, ModelErrorKind, NameRole, Table,
 };
 use crate::expr::{self, Ast, Function};
+use crate::overrides::{
+    self, AppliedOverride, ModelNames, OverrideKind, Overrides, Resolved, TimeKey,
+};
 use gpcsim::distribution::{Beta, Distribution, DistributionError, Gamma, Normal, Uniform};
 use gpcsim::system::{Input, Integrator, StateInfo, System, TimeGrid, TimeGridError};
 use std::collections::HashMap;
@@ -52,7 +55,7 @@ impl NumberOrText {
     }
 }
 
-fn type_name(value: &Value) -> &'static str {
+pub(crate) fn type_name(value: &Value) -> &'static str {
     match value {
         Value::String(_) => "a string",
         Value::Integer(_) => "an integer",
@@ -68,6 +71,8 @@ struct RawInput {
     location: Table,
     name: String,
     distribution: String,
+    /// The distribution's parameter keys, in order.
+    parameter_keys: &'static [&'static str],
     parameters: Vec<(&'static str, NumberOrText)>,
 }
 
@@ -213,6 +218,7 @@ impl Reporter<'_> {
             location,
             name,
             distribution,
+            parameter_keys: &keys[INPUT_KEYS.len()..],
             parameters,
         })
     }
@@ -259,7 +265,7 @@ fn is_valid_model_name(name: &str) -> bool {
 }
 
 /// Line and column (1-based, in characters) of byte `offset` of `text`.
-fn line_column(text: &str, offset: usize) -> (usize, usize) {
+pub(crate) fn line_column(text: &str, offset: usize) -> (usize, usize) {
     let mut offset = offset.min(text.len());
     while !text.is_char_boundary(offset) {
         offset -= 1;
@@ -363,12 +369,27 @@ impl Compiler<'_> {
         context: Context,
         location: &Location,
     ) -> Result<f64, ModelError> {
+        self.constant_value_with(&self.constants, value, context, location)
+    }
+
+    /// The value of a number or an expression of the given constant values.
+    fn constant_value_with(
+        &self,
+        constants: &[f64],
+        value: &NumberOrText,
+        context: Context,
+        location: &Location,
+    ) -> Result<f64, ModelError> {
         let text = match value {
             NumberOrText::Number(v) => return Ok(*v),
             NumberOrText::Text(text) => text,
         };
         let ast = self.parse(text, location)?;
-        let node = build(&ast, &self.scope(context))
+        let scope = Scope {
+            constants,
+            ..self.scope(context)
+        };
+        let node = build(&ast, &scope)
             .map_err(|(column, problem)| self.expression_error(location, text, column, problem))?;
         // Only constants are allowed here, so the node is folded to a number.
         Ok(node.eval(0.0, 0, &[], &[]))
@@ -397,11 +418,35 @@ impl Compiler<'_> {
             .map_err(|(column, problem)| self.expression_error(location, &text, column, problem))
     }
 
-    fn distribution(&self, input: &RawInput) -> Result<Distribution, ModelError> {
+    /// The distribution of the `index`-th input, with the parameters `plan` overrides; the
+    /// file's values of those go into `old`.
+    fn distribution(
+        &self,
+        index: usize,
+        input: &RawInput,
+        plan: &overrides::Plan,
+        file_constants: &[f64],
+        old: &mut HashMap<Resolved, f64>,
+    ) -> Result<Distribution, ModelError> {
         let mut values = Vec::with_capacity(input.parameters.len());
-        for (key, value) in &input.parameters {
+        let mut overridden = None;
+        for (j, (key, value)) in input.parameters.iter().enumerate() {
             let location = Location::key(input.location.clone(), *key);
-            values.push(self.constant_value(value, Context::Parameter, &location)?);
+            let what = Resolved::Input(index, j);
+            match plan.get(what) {
+                Some(new) => {
+                    let file_value = self.constant_value_with(
+                        file_constants,
+                        value,
+                        Context::Parameter,
+                        &location,
+                    )?;
+                    old.insert(what, file_value);
+                    overridden = overridden.or(plan.label(what));
+                    values.push(new);
+                }
+                None => values.push(self.constant_value(value, Context::Parameter, &location)?),
+            }
         }
         let p = |i: usize| values.get(i).copied().unwrap_or(f64::NAN);
         let result: Result<Distribution, DistributionError> = match input.distribution.as_str() {
@@ -410,11 +455,18 @@ impl Compiler<'_> {
             "gamma" => Gamma::new(p(0), p(1)).map(Into::into),
             _ => Beta::new(p(0), p(1), p(2), p(3)).map(Into::into),
         };
-        result.map_err(|error| {
-            self.report.error(
+        result.map_err(|error| match overridden {
+            Some(label) => plan.error(
+                label,
+                ModelErrorKind::OverriddenDistribution {
+                    input: input.name.clone(),
+                    error,
+                },
+            ),
+            None => self.report.error(
                 Location::table(input.location.clone()),
                 ModelErrorKind::Distribution { error },
-            )
+            ),
         })
     }
 }
@@ -462,7 +514,7 @@ fn let_order(deps: &[Vec<usize>]) -> Result<Vec<usize>, Vec<usize>> {
     Ok(order)
 }
 
-pub(crate) fn compile(text: &str, file: &str) -> Result<Model, ModelError> {
+pub(crate) fn compile(text: &str, file: &str, overrides: &Overrides) -> Result<Model, ModelError> {
     let report = Reporter { file };
     let root: TomlTable = toml::from_str(text).map_err(|e| {
         let (line, column) = e.span().map_or((1, 1), |s| line_column(text, s.start));
@@ -592,23 +644,69 @@ pub(crate) fn compile(text: &str, file: &str) -> Result<Model, ModelError> {
         )?;
     }
 
-    // Constants, in file order.
-    for (key, value) in &constants_raw {
+    // Overrides: every name must be in the model.
+    let plan = overrides::resolve(
+        overrides,
+        &ModelNames {
+            file,
+            symbols: &c.symbols,
+            inputs: inputs_raw
+                .iter()
+                .map(|i| (i.name.as_str(), i.distribution.as_str(), i.parameter_keys))
+                .collect(),
+        },
+    )?;
+    // Errors in the file that may come from overrides name both.
+    let with_overrides = format!("{file} (with overrides from {})", overrides.origin());
+    let relabel = |mut e: ModelError| {
+        if !plan.is_empty() {
+            e.file.clone_from(&with_overrides);
+        }
+        e
+    };
+    // The file's values of what is overridden.
+    let mut old: HashMap<Resolved, f64> = HashMap::new();
+
+    // Constants, in file order: as the file gives them, and with the overrides.
+    let mut file_constants = Vec::with_capacity(constants_raw.len());
+    for (i, (key, value)) in constants_raw.iter().enumerate() {
         let location = Location::key(Table::Constants, key.clone());
-        let v = c.constant_value(value, Context::Constant, &location)?;
-        c.constants.push(v);
+        let v = c.constant_value_with(&file_constants, value, Context::Constant, &location)?;
+        file_constants.push(v);
+        let what = Resolved::Constant(i);
+        let w = match plan.get(what) {
+            Some(new) => {
+                old.insert(what, v);
+                new
+            }
+            None if plan.is_empty() => v,
+            None => c
+                .constant_value(value, Context::Constant, &location)
+                .map_err(relabel)?,
+        };
+        c.constants.push(w);
     }
 
     // Time grid.
+    let mut time_texts: HashMap<Resolved, NumberOrText> = HashMap::new();
     let grid = {
-        let number = |key: &'static str| -> Result<f64, ModelError> {
+        let mut number = |key: &'static str, which: TimeKey| -> Result<f64, ModelError> {
             let value = c.report.required(time, key, &Table::Time)?;
             let location = Location::key(Table::Time, key);
             let raw = c.report.number_or_text(value, location.clone())?;
+            let what = Resolved::Time(which);
+            if let Some(new) = plan.get(what) {
+                let v =
+                    c.constant_value_with(&file_constants, &raw, Context::Parameter, &location)?;
+                old.insert(what, v);
+                time_texts.insert(what, raw);
+                return Ok(new);
+            }
             c.constant_value(&raw, Context::Parameter, &location)
+                .map_err(relabel)
         };
-        let t_end = number("t_end")?;
-        let dt = number("dt")?;
+        let t_end = number("t_end", TimeKey::TEnd)?;
+        let dt = number("dt", TimeKey::Dt)?;
         // Forward Euler when `method` is left out, as in the paper.
         let euler = Value::String("euler".to_string());
         let method = match time.get("method").unwrap_or(&euler) {
@@ -628,7 +726,7 @@ pub(crate) fn compile(text: &str, file: &str) -> Result<Model, ModelError> {
                 ));
             }
         };
-        let record_every = match time.get("record_every") {
+        let mut record_every = match time.get("record_every") {
             None => 1,
             Some(Value::Integer(n)) => usize::try_from(*n).map_err(|_| {
                 c.report.error(
@@ -644,16 +742,26 @@ pub(crate) fn compile(text: &str, file: &str) -> Result<Model, ModelError> {
                 ));
             }
         };
+        let what = Resolved::Time(TimeKey::RecordEvery);
+        if let Some(new) = plan.get(what) {
+            old.insert(what, record_every as f64);
+            // A positive integer below 2^32, checked when resolved.
+            record_every = new as usize;
+        }
         let grid_error = |error: TimeGridError| {
-            let key = match error {
-                TimeGridError::NonPositiveStep { .. } | TimeGridError::NotWholeSteps { .. } => "dt",
-                TimeGridError::NonPositiveEnd { .. } => "t_end",
-                TimeGridError::ZeroRecordEvery { .. } => "record_every",
+            let (key, which): (&str, &[TimeKey]) = match error {
+                TimeGridError::NonPositiveStep { .. } => ("dt", &[TimeKey::Dt]),
+                TimeGridError::NotWholeSteps { .. } => ("dt", &[TimeKey::Dt, TimeKey::TEnd]),
+                TimeGridError::NonPositiveEnd { .. } => ("t_end", &[TimeKey::TEnd]),
+                TimeGridError::ZeroRecordEvery { .. } => ("record_every", &[TimeKey::RecordEvery]),
             };
-            c.report.error(
-                Location::key(Table::Time, key),
-                ModelErrorKind::TimeGrid { error },
-            )
+            match which.iter().find_map(|&k| plan.label(Resolved::Time(k))) {
+                Some(label) => plan.error(label, ModelErrorKind::TimeGrid { error }),
+                None => relabel(c.report.error(
+                    Location::key(Table::Time, key),
+                    ModelErrorKind::TimeGrid { error },
+                )),
+            }
         };
         TimeGrid::new(t_end, dt, method)
             .map_err(grid_error)?
@@ -665,11 +773,20 @@ pub(crate) fn compile(text: &str, file: &str) -> Result<Model, ModelError> {
 
     // Inputs.
     let mut inputs = Vec::with_capacity(inputs_raw.len());
-    for input in &inputs_raw {
+    for (i, input) in inputs_raw.iter().enumerate() {
         inputs.push(Input {
             name: input.name.clone(),
-            distribution: c.distribution(input)?,
+            distribution: c
+                .distribution(i, input, &plan, &file_constants, &mut old)
+                .map_err(|e| if e.file == file { relabel(e) } else { e })?,
         });
+    }
+
+    // From here on, every error is in the model file, with the overrides applied.
+    if !plan.is_empty() {
+        c.report = Reporter {
+            file: &with_overrides,
+        };
     }
 
     // Lets: parse all, order by use, compile and expand each once.
@@ -754,9 +871,33 @@ pub(crate) fn compile(text: &str, file: &str) -> Result<Model, ModelError> {
             ModelErrorKind::System { error },
         )
     })?;
+    let applied = plan
+        .entries
+        .iter()
+        .map(|&(what, new, ref label)| {
+            let (kind, text) = match what {
+                Resolved::Constant(i) => (OverrideKind::Constant, Some(&constants_raw[i].1)),
+                Resolved::Input(i, j) => {
+                    (OverrideKind::Input, Some(&inputs_raw[i].parameters[j].1))
+                }
+                Resolved::Time(_) => (OverrideKind::Time, time_texts.get(&what)),
+            };
+            AppliedOverride {
+                kind,
+                name: label.clone(),
+                old: old.get(&what).copied().unwrap_or(f64::NAN),
+                old_expression: match text {
+                    Some(NumberOrText::Text(t)) => Some(t.clone()),
+                    _ => None,
+                },
+                new,
+            }
+        })
+        .collect();
     Ok(Model {
         name,
         system,
+        overrides: applied,
         constants: constants_raw
             .iter()
             .map(|(k, _)| k.clone())

@@ -6,6 +6,7 @@ mod fuzz;
 mod golden;
 mod language;
 mod models;
+mod overrides;
 
 /// A small deterministic generator (SplitMix64), so tests need no extra dependency.
 pub struct Rng(u64);
