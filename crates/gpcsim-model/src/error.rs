@@ -16,7 +16,9 @@ pub struct ModelError {
     /// file that may come from the overrides (a derived value that became invalid), the file
     /// label followed by ` (with overrides from ORIGIN)`.
     pub file: String,
+    /// Where in the file (or which override).
     pub location: Location,
+    /// What is wrong.
     pub kind: ModelErrorKind,
 }
 
@@ -50,17 +52,24 @@ pub enum Table {
     File,
     /// The top-level keys (`name`, ...).
     Root,
+    /// `[time]`.
     Time,
+    /// `[constants]`.
     Constants,
+    /// `[let]`.
     Let,
     /// The `index`-th (0-based) `[[input]]`, with its name once known.
     Input {
+        /// Position among the inputs, from 0.
         index: usize,
+        /// The input's name, once read.
         name: Option<String>,
     },
     /// The `index`-th (0-based) `[[state]]`, with its name once known.
     State {
+        /// Position among the states, from 0.
         index: usize,
+        /// The state's name, once read.
         name: Option<String>,
     },
     /// The overrides ([`crate::Overrides`]); the key is the override's name (`I_e`, `u1.std`).
@@ -92,14 +101,18 @@ impl fmt::Display for Table {
 /// A table and, where the problem is in one value, its key.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Location {
+    /// The table.
     pub table: Table,
+    /// The key in it, where the problem is in one value.
     pub key: Option<String>,
 }
 
 impl Location {
+    /// A whole table.
     pub fn table(table: Table) -> Self {
         Self { table, key: None }
     }
+    /// One key of a table.
     pub fn key(table: Table, key: impl Into<String>) -> Self {
         Self {
             table,
@@ -194,38 +207,80 @@ pub enum ExpressionProblem {
     /// The text does not parse.
     #[error("{0}")]
     Syntax(ExprErrorKind),
+    /// A name that is not defined.
     #[error("unknown name \"{name}\"")]
-    UnknownName { name: String },
+    UnknownName {
+        /// The name.
+        name: String,
+    },
+    /// A defined name used where its role is not allowed (a state in an initial value, `dt` in
+    /// a constant, ...).
     #[error(
         "{role} \"{name}\" is not allowed in {context}{}",
         not_allowed_note(*role, *context)
     )]
     NotAllowed {
+        /// The name.
         name: String,
+        /// What it stands for.
         role: NameRole,
+        /// Where it was used.
         context: Context,
     },
+    /// A constant used by an earlier constant.
     #[error(
         "constant \"{name}\" is used before its definition (constants are evaluated in file order)"
     )]
-    UsedBeforeDefinition { name: String },
+    UsedBeforeDefinition {
+        /// The constant.
+        name: String,
+    },
+    /// An uncertain quantity raised to a power that is not a constant integer.
     #[error(
         "the exponent of an uncertain quantity must be a constant integer, got {}",
         exponent.map_or_else(|| "a non-constant exponent".to_string(), |e| e.to_string())
     )]
-    NonIntegerExponent { exponent: Option<f64> },
+    NonIntegerExponent {
+        /// The exponent, if constant.
+        exponent: Option<f64>,
+    },
+    /// An exponent beyond what is multiplied out.
     #[error("exponent {exponent} of an uncertain quantity exceeds the limit {limit}")]
-    ExponentTooLarge { exponent: f64, limit: u32 },
+    ExponentTooLarge {
+        /// The exponent.
+        exponent: f64,
+        /// The largest allowed.
+        limit: u32,
+    },
+    /// A division by a constant zero.
     #[error("division by zero")]
     DivisionByZero,
+    /// A constant subexpression that is infinite or NaN.
     #[error("constant subexpression evaluates to {value}")]
-    NotFinite { value: f64 },
+    NotFinite {
+        /// Its value.
+        value: f64,
+    },
+    /// Multiplying out gives more than [`crate::MAX_TERMS`] products.
     #[error("expanding gives more than {limit} terms")]
-    TooManyTerms { limit: usize },
+    TooManyTerms {
+        /// The limit.
+        limit: usize,
+    },
+    /// Multiplying out gives a degree above [`crate::MAX_DEGREE`].
     #[error("expanding gives a polynomial degree above {limit}")]
-    DegreeTooHigh { limit: u32 },
+    DegreeTooHigh {
+        /// The limit.
+        limit: u32,
+    },
+    /// The expression, or the work of multiplying out the model, is beyond a size limit.
     #[error("expression (with its lets substituted) is too large: {what} above {limit}")]
-    TooLarge { what: &'static str, limit: u64 },
+    TooLarge {
+        /// What is counted.
+        what: &'static str,
+        /// The limit.
+        limit: u64,
+    },
 }
 
 impl From<ExprErrorKind> for ExpressionProblem {
@@ -262,69 +317,140 @@ fn one_line(message: &str) -> String {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum ModelErrorKind {
+    /// The file cannot be read.
     #[error("cannot read file: {}", one_line(message))]
-    Io { message: String },
+    Io {
+        /// The system's message.
+        message: String,
+    },
+    /// The text is not TOML.
     #[error(
         "TOML syntax error at line {line}, column {column}: {}",
         one_line(message)
     )]
     TomlSyntax {
+        /// 1-based line.
         line: usize,
+        /// 1-based column, in characters.
         column: usize,
+        /// The TOML parser's message.
         message: String,
     },
     /// A problem located in an expression: `column` is 1-based, in characters of `text`.
     #[error("{problem} at column {column} of {}", quoted(text))]
     Expression {
+        /// The expression as written.
         text: String,
+        /// 1-based column, in characters of `text`.
         column: usize,
+        /// What is wrong.
         problem: ExpressionProblem,
     },
+    /// Lets that use each other in a circle.
     #[error("lets form a cycle: {}", cycle.join(" -> "))]
-    LetCycle { cycle: Vec<String> },
+    LetCycle {
+        /// The lets of the cycle, the first repeated at the end.
+        cycle: Vec<String>,
+    },
+    /// A required key is missing.
     #[error("missing key {key}")]
-    MissingKey { key: &'static str },
+    MissingKey {
+        /// The key.
+        key: &'static str,
+    },
+    /// A key the table does not have.
     #[error("unknown key \"{key}\" (allowed: {})", allowed.join(", "))]
     UnknownKey {
+        /// The key.
         key: String,
+        /// The table's keys.
         allowed: &'static [&'static str],
     },
+    /// A value of the wrong TOML type.
     #[error("expected {expected}, found {found}")]
     WrongType {
+        /// What is expected.
         expected: &'static str,
+        /// What was found ("a string", ...).
         found: &'static str,
     },
+    /// An infinite or NaN number.
     #[error("value {value} is not a finite number")]
-    NotFinite { value: f64 },
+    NotFinite {
+        /// The value.
+        value: f64,
+    },
+    /// A name defined twice.
     #[error("name \"{name}\" is already used by {}", first.with_article())]
-    DuplicateName { name: String, first: NameRole },
+    DuplicateName {
+        /// The name.
+        name: String,
+        /// What it was first.
+        first: NameRole,
+    },
+    /// A predefined name or a function name used as a name.
     #[error(
         "name \"{name}\" is reserved ({}; reserved: {} and the function names)",
         reserved_reason(name),
         RESERVED_NAMES.join(", ")
     )]
-    ReservedName { name: String },
+    ReservedName {
+        /// The name.
+        name: String,
+    },
+    /// A name that is not an identifier.
     #[error("\"{name}\" is not a valid name (letters, digits and '_', not starting with a digit)")]
-    InvalidName { name: String },
+    InvalidName {
+        /// The name.
+        name: String,
+    },
+    /// A model `name` unfit for paths.
     #[error(
         "model name \"{name}\" must be non-empty and use only letters, digits, '-', '_' and '.' (not first)"
     )]
-    InvalidModelName { name: String },
+    InvalidModelName {
+        /// The name.
+        name: String,
+    },
+    /// A distribution this crate does not know.
     #[error("unknown distribution \"{name}\" (known: normal, uniform, gamma, beta)")]
-    UnknownDistribution { name: String },
+    UnknownDistribution {
+        /// The name.
+        name: String,
+    },
+    /// Distribution parameters that do not make a distribution.
     #[error("invalid distribution parameters: {error}")]
-    Distribution { error: DistributionError },
+    Distribution {
+        /// Why.
+        error: DistributionError,
+    },
+    /// An integration method this crate does not know.
     #[error("unknown method \"{name}\" (known: euler, rk4)")]
-    UnknownMethod { name: String },
+    UnknownMethod {
+        /// The name.
+        name: String,
+    },
+    /// A negative `record_every`.
     #[error("record_every must be a positive integer, got {value}")]
-    InvalidRecordEvery { value: i64 },
+    InvalidRecordEvery {
+        /// The value.
+        value: i64,
+    },
+    /// `t_end`, `dt` and `record_every` do not make a time grid.
     #[error("bad time grid: {error}")]
-    TimeGrid { error: TimeGridError },
+    TimeGrid {
+        /// Why.
+        error: TimeGridError,
+    },
+    /// No `[[state]]`.
     #[error("the model has no states (add at least one [[state]])")]
     NoStates,
     /// The compiled system failed its own validation (a bug of this crate if ever seen).
     #[error("compiled system is invalid: {error}")]
-    System { error: SystemError },
+    System {
+        /// Why.
+        error: SystemError,
+    },
     /// An override names no constant of the model; `note` says what the name is instead, or
     /// suggests a close name.
     #[error("\"{name}\" is not a constant of {model}{note}")]

@@ -158,14 +158,20 @@ impl fmt::Display for Function {
 /// A binary operator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum BinaryOp {
+    /// `+`.
     Add,
+    /// `-`.
     Sub,
+    /// `*`.
     Mul,
+    /// `/`.
     Div,
+    /// `^`.
     Pow,
 }
 
 impl BinaryOp {
+    /// The operator's character.
     pub fn symbol(self) -> char {
         match self {
             BinaryOp::Add => '+',
@@ -208,27 +214,40 @@ pub fn integer_exponent(b: f64) -> Option<i32> {
 /// A parsed expression. Columns are 1-based character positions in the source text.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Ast {
+    /// A number.
     Number(f64),
+    /// A name.
     Name {
+        /// The name.
         name: String,
+        /// Where it starts.
         column: usize,
     },
     /// Unary minus; `column` is that of the `-`.
     Neg {
+        /// What is negated.
         operand: Box<Ast>,
+        /// Where the `-` is.
         column: usize,
     },
     /// `column` is that of the operator.
     Binary {
+        /// The operator.
         op: BinaryOp,
+        /// Left operand.
         lhs: Box<Ast>,
+        /// Right operand.
         rhs: Box<Ast>,
+        /// Where the operator is.
         column: usize,
     },
     /// `column` is that of the function name.
     Call {
+        /// The function.
         function: Function,
+        /// Its arguments, [`Function::arity`] of them.
         args: Vec<Ast>,
+        /// Where the function name starts.
         column: usize,
     },
 }
@@ -277,49 +296,98 @@ impl Ast {
 
 /// What is wrong with an expression's text.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum ExprErrorKind {
+    /// Nothing but white space.
     #[error("empty expression")]
     Empty,
+    /// A character that no token starts with.
     #[error("unexpected character '{character}'")]
-    UnexpectedCharacter { character: char },
+    UnexpectedCharacter {
+        /// The character.
+        character: char,
+    },
+    /// A number that does not parse (`1.2.3`).
     #[error("malformed number \"{text}\"")]
-    MalformedNumber { text: String },
+    MalformedNumber {
+        /// Its text.
+        text: String,
+    },
+    /// A number beyond `f64` (`1e999`).
     #[error("number \"{text}\" is out of range")]
-    NumberOutOfRange { text: String },
+    NumberOutOfRange {
+        /// Its text.
+        text: String,
+    },
+    /// A token where another was expected.
     #[error("unexpected {found}, expected {expected}")]
     UnexpectedToken {
+        /// The token found, described.
         found: String,
+        /// What could stand there.
         expected: &'static str,
     },
+    /// The text ends where more was expected.
     #[error("unexpected end of expression, expected {expected}")]
-    UnexpectedEnd { expected: &'static str },
+    UnexpectedEnd {
+        /// What could stand there.
+        expected: &'static str,
+    },
+    /// A `(` never closed (the column is the `(`).
     #[error("unbalanced parentheses: this '(' is never closed")]
     UnclosedParenthesis,
+    /// A `)` never opened.
     #[error("unbalanced parentheses: this ')' has no matching '('")]
     UnmatchedParenthesis,
+    /// More text after a complete expression (`2x`, `a b`).
     #[error("trailing input: {found} after a complete expression")]
-    TrailingInput { found: String },
+    TrailingInput {
+        /// The first extra token, described.
+        found: String,
+    },
+    /// A call of a name that is not a function.
     #[error("unknown function \"{name}\" (functions: {})", function_names())]
-    UnknownFunction { name: String },
+    UnknownFunction {
+        /// The name.
+        name: String,
+    },
+    /// A function called with the wrong number of arguments.
     #[error("function {function} takes {expected} argument(s), got {found}")]
     WrongArgumentCount {
+        /// The function.
         function: Function,
+        /// Its arity.
         expected: usize,
+        /// Arguments given.
         found: usize,
     },
+    /// A function name without `(`.
     #[error("function {function} needs its arguments in parentheses")]
-    FunctionWithoutArguments { function: Function },
+    FunctionWithoutArguments {
+        /// The function.
+        function: Function,
+    },
+    /// Nesting beyond [`MAX_DEPTH`].
     #[error("expression nested deeper than {limit} levels")]
-    TooDeep { limit: usize },
+    TooDeep {
+        /// The limit.
+        limit: usize,
+    },
+    /// A name the evaluator does not know ([`Ast::eval`], [`evaluate`]).
     #[error("unknown name \"{name}\"")]
-    UnknownName { name: String },
+    UnknownName {
+        /// The name.
+        name: String,
+    },
 }
 
 /// An error in an expression, at a 1-based character column.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{kind} at column {column}")]
 pub struct ExprError {
+    /// What is wrong.
     pub kind: ExprErrorKind,
+    /// 1-based column, in characters.
     pub column: usize,
 }
 

@@ -128,6 +128,7 @@
               once per file load, off any hot path; keeping its fields public and unboxed makes \
               it easy to match on"
 )]
+#![warn(missing_docs)]
 
 pub mod expr;
 
