@@ -71,6 +71,8 @@ impl Target {
 pub struct Overrides {
     origin: String,
     settings: Vec<(Target, f64)>,
+    /// Input tables of a params file that set nothing: their names are still checked.
+    empty_tables: Vec<String>,
 }
 
 impl Default for Overrides {
@@ -88,6 +90,7 @@ impl Overrides {
         Self {
             origin: "overrides".to_string(),
             settings: Vec::new(),
+            empty_tables: Vec::new(),
         }
     }
 
@@ -188,6 +191,9 @@ impl Overrides {
         for (name, value) in &root {
             match value {
                 toml::Value::Table(table) => {
+                    if table.is_empty() {
+                        out.empty_tables.push(name.clone());
+                    }
                     for (key, value) in table {
                         let target = Target::Input {
                             name: name.clone(),
@@ -405,6 +411,27 @@ impl ModelNames<'_> {
         }
     }
 
+    /// The index of the input `name`, or why there is none.
+    fn input(&self, name: &str) -> Result<usize, ModelErrorKind> {
+        match self.role(name) {
+            Some(Symbol {
+                role: NameRole::Input,
+                index,
+            }) => Ok(index),
+            other => Err(ModelErrorKind::UnknownInput {
+                name: name.to_string(),
+                model: self.file.to_string(),
+                note: match other.map(|s| s.role) {
+                    Some(NameRole::Constant) => {
+                        format!(" (it is a constant: set it as {name} = number)")
+                    }
+                    Some(role) => format!(" (it is {})", role.with_article()),
+                    None => self.suggestion(name, NameRole::Input),
+                },
+            }),
+        }
+    }
+
     fn constant(&self, name: &str) -> Option<usize> {
         self.role(name)
             .filter(|s| s.role == NameRole::Constant)
@@ -444,27 +471,7 @@ pub(crate) fn resolve(overrides: &Overrides, names: &ModelNames) -> Result<Plan,
                 None => return Err(plan.error(&label, names.unknown_constant(name, false))),
             },
             Target::Input { name, key } => {
-                let Some(index) = names
-                    .role(name)
-                    .filter(|s| s.role == NameRole::Input)
-                    .map(|s| s.index)
-                else {
-                    let note = match names.role(name).map(|s| s.role) {
-                        Some(NameRole::Constant) => {
-                            format!(" (it is a constant: set it as {name} = number)")
-                        }
-                        Some(role) => format!(" (it is {})", role.with_article()),
-                        None => names.suggestion(name, NameRole::Input),
-                    };
-                    return Err(plan.error(
-                        &label,
-                        ModelErrorKind::UnknownInput {
-                            name: name.clone(),
-                            model: names.file.to_string(),
-                            note,
-                        },
-                    ));
-                };
+                let index = names.input(name).map_err(|kind| plan.error(&label, kind))?;
                 let (_, distribution, keys) = names.inputs[index];
                 match keys.iter().position(|k| k == key) {
                     Some(j) => Resolved::Input(index, j),
@@ -508,6 +515,9 @@ pub(crate) fn resolve(overrides: &Overrides, names: &ModelNames) -> Result<Plan,
             ));
         }
         plan.entries.push((resolved, value, label));
+    }
+    for name in &overrides.empty_tables {
+        names.input(name).map_err(|kind| plan.error(name, kind))?;
     }
     Ok(plan)
 }

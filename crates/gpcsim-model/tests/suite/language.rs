@@ -32,7 +32,7 @@ low = 0.0
 high = 4.0
 
 [let]
-on = "step(k_step - 2)"
+on = "step(k_step - round(0.5/dt))"
 
 [[state]]
 name = "a"
@@ -277,7 +277,7 @@ fn predefined_names_and_round_are_reserved() {
         ),
         (r#"three = "round(2.5)""#, "dt = 1", "dt", "the time step"),
         (
-            r#"on = "step(k_step - 2)""#,
+            r#"on = "step(k_step - round(0.5/dt))""#,
             "round = \"1\"",
             "round",
             "a function name",

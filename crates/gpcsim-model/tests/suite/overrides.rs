@@ -441,6 +441,12 @@ fn unknown_names_are_errors() {
         rejected_params("[u3]\nmean = 1"),
         format!("params.toml: u3.mean: \"u3\" is not an input of {model} (did you mean \"u1\"?)")
     );
+    // An empty table still names an input.
+    assert_eq!(
+        rejected_params("[u3]"),
+        format!("params.toml: u3: \"u3\" is not an input of {model} (did you mean \"u1\"?)")
+    );
+    assert!(truck(&params("[u1]")).overrides.is_empty());
     assert_eq!(
         rejected_params("[I_e]\nmean = 1"),
         format!(
