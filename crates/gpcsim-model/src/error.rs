@@ -1,17 +1,24 @@
 //! Errors of model files: where (file, table, key) and what, displayed on one line.
 
-use crate::expr::{ExprErrorKind, Function};
+use crate::expr::{ExprErrorKind, Function, RESERVED_NAMES};
 use gpcsim::distribution::DistributionError;
 use gpcsim::system::{SystemError, TimeGridError};
 use std::fmt;
 
 /// A model file was refused. Displays as one line: file, table and key, then the problem, e.g.
-/// `models/x.toml: [[state]] "y" key rate: unknown name "kk" at column 2 of "-kk*y"`.
+/// `models/x.toml: [[state]] "y" key rate: unknown name "kk" at column 2 of "-kk*y"`, or for
+/// an override, its origin and name, e.g.
+/// `params.toml: I_ee: "I_ee" is not a constant of models/x.toml, ... (did you mean "I_e"?)`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelError {
-    /// The file label given to [`crate::parse`] (the path for [`crate::load`]).
+    /// The file label given to [`crate::parse`] (the path for [`crate::load`]). For an error in
+    /// the overrides, their origin ([`crate::Overrides::origin`]); for an error in the model
+    /// file that may come from the overrides (a derived value that became invalid), the file
+    /// label followed by ` (with overrides from ORIGIN)`.
     pub file: String,
+    /// Where in the file (or which override).
     pub location: Location,
+    /// What is wrong.
     pub kind: ModelErrorKind,
 }
 
@@ -28,7 +35,8 @@ impl fmt::Display for ModelError {
 impl std::error::Error for ModelError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match &self.kind {
-            ModelErrorKind::Distribution { error } => Some(error),
+            ModelErrorKind::Distribution { error }
+            | ModelErrorKind::OverriddenDistribution { error, .. } => Some(error),
             ModelErrorKind::TimeGrid { error } => Some(error),
             ModelErrorKind::System { error } => Some(error),
             _ => None,
@@ -38,24 +46,34 @@ impl std::error::Error for ModelError {
 
 /// A table of a model file.
 #[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum Table {
     /// The file as a whole (reading it, TOML syntax).
     File,
     /// The top-level keys (`name`, ...).
     Root,
+    /// `[time]`.
     Time,
+    /// `[constants]`.
     Constants,
+    /// `[let]`.
     Let,
     /// The `index`-th (0-based) `[[input]]`, with its name once known.
     Input {
+        /// Position among the inputs, from 0.
         index: usize,
+        /// The input's name, once read.
         name: Option<String>,
     },
     /// The `index`-th (0-based) `[[state]]`, with its name once known.
     State {
+        /// Position among the states, from 0.
         index: usize,
+        /// The state's name, once read.
         name: Option<String>,
     },
+    /// The overrides ([`crate::Overrides`]); the key is the override's name (`I_e`, `u1.std`).
+    Overrides,
 }
 
 impl fmt::Display for Table {
@@ -75,6 +93,7 @@ impl fmt::Display for Table {
             Table::Let => f.write_str("[let]"),
             Table::Input { index, name } => entry(f, "input", *index, name),
             Table::State { index, name } => entry(f, "state", *index, name),
+            Table::Overrides => f.write_str("overrides"),
         }
     }
 }
@@ -82,14 +101,18 @@ impl fmt::Display for Table {
 /// A table and, where the problem is in one value, its key.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Location {
+    /// The table.
     pub table: Table,
+    /// The key in it, where the problem is in one value.
     pub key: Option<String>,
 }
 
 impl Location {
+    /// A whole table.
     pub fn table(table: Table) -> Self {
         Self { table, key: None }
     }
+    /// One key of a table.
     pub fn key(table: Table, key: impl Into<String>) -> Self {
         Self {
             table,
@@ -100,20 +123,31 @@ impl Location {
 
 impl fmt::Display for Location {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match &self.key {
-            Some(key) => write!(f, "{} key {key}", self.table),
-            None => write!(f, "{}", self.table),
+        match (&self.table, &self.key) {
+            (Table::Overrides, Some(key)) => f.write_str(key),
+            (table, Some(key)) => write!(f, "{table} key {key}"),
+            (table, None) => write!(f, "{table}"),
         }
     }
 }
 
 /// What a name stands for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum NameRole {
+    /// The time `t`.
     Time,
+    /// The step index `k_step`.
+    StepIndex,
+    /// The time step `dt`.
+    TimeStep,
+    /// A `[constants]` entry.
     Constant,
+    /// An `[[input]]`.
     Input,
+    /// A `[let]` entry.
     Let,
+    /// A `[[state]]`.
     State,
 }
 
@@ -131,6 +165,8 @@ impl fmt::Display for NameRole {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
             NameRole::Time => "time",
+            NameRole::StepIndex => "step index",
+            NameRole::TimeStep => "time step",
             NameRole::Constant => "constant",
             NameRole::Input => "input",
             NameRole::Let => "let",
@@ -141,12 +177,13 @@ impl fmt::Display for NameRole {
 
 /// Where an expression stands, which decides the names it may use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum Context {
     /// A `[constants]` value: numbers and earlier constants.
     Constant,
     /// A distribution parameter or a `[time]` value: constants.
     Parameter,
-    /// A state's `initial`: constants and inputs.
+    /// A state's `initial`: constants, inputs and `dt`.
     Initial,
     /// A `[let]` value or a state's `rate`: everything.
     Rate,
@@ -157,7 +194,7 @@ impl fmt::Display for Context {
         f.write_str(match self {
             Context::Constant => "a constant (allowed: numbers and earlier constants)",
             Context::Parameter => "a parameter (allowed: numbers and constants)",
-            Context::Initial => "an initial value (allowed: numbers, constants and inputs)",
+            Context::Initial => "an initial value (allowed: numbers, constants, inputs and dt)",
             Context::Rate => "a rate",
         })
     }
@@ -165,39 +202,85 @@ impl fmt::Display for Context {
 
 /// What is wrong in an expression, beyond its syntax.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum ExpressionProblem {
     /// The text does not parse.
     #[error("{0}")]
     Syntax(ExprErrorKind),
+    /// A name that is not defined.
     #[error("unknown name \"{name}\"")]
-    UnknownName { name: String },
-    #[error("{role} \"{name}\" is not allowed in {context}")]
-    NotAllowed {
+    UnknownName {
+        /// The name.
         name: String,
+    },
+    /// A defined name used where its role is not allowed (a state in an initial value, `dt` in
+    /// a constant, ...).
+    #[error(
+        "{role} \"{name}\" is not allowed in {context}{}",
+        not_allowed_note(*role, *context)
+    )]
+    NotAllowed {
+        /// The name.
+        name: String,
+        /// What it stands for.
         role: NameRole,
+        /// Where it was used.
         context: Context,
     },
+    /// A constant used by an earlier constant.
     #[error(
         "constant \"{name}\" is used before its definition (constants are evaluated in file order)"
     )]
-    UsedBeforeDefinition { name: String },
+    UsedBeforeDefinition {
+        /// The constant.
+        name: String,
+    },
+    /// An uncertain quantity raised to a power that is not a constant integer.
     #[error(
         "the exponent of an uncertain quantity must be a constant integer, got {}",
         exponent.map_or_else(|| "a non-constant exponent".to_string(), |e| e.to_string())
     )]
-    NonIntegerExponent { exponent: Option<f64> },
+    NonIntegerExponent {
+        /// The exponent, if constant.
+        exponent: Option<f64>,
+    },
+    /// An exponent beyond what is multiplied out.
     #[error("exponent {exponent} of an uncertain quantity exceeds the limit {limit}")]
-    ExponentTooLarge { exponent: f64, limit: u32 },
+    ExponentTooLarge {
+        /// The exponent.
+        exponent: f64,
+        /// The largest allowed.
+        limit: u32,
+    },
+    /// A division by a constant zero.
     #[error("division by zero")]
     DivisionByZero,
+    /// A constant subexpression that is infinite or NaN.
     #[error("constant subexpression evaluates to {value}")]
-    NotFinite { value: f64 },
+    NotFinite {
+        /// Its value.
+        value: f64,
+    },
+    /// Multiplying out gives more than [`crate::MAX_TERMS`] products.
     #[error("expanding gives more than {limit} terms")]
-    TooManyTerms { limit: usize },
+    TooManyTerms {
+        /// The limit.
+        limit: usize,
+    },
+    /// Multiplying out gives a degree above [`crate::MAX_DEGREE`].
     #[error("expanding gives a polynomial degree above {limit}")]
-    DegreeTooHigh { limit: u32 },
+    DegreeTooHigh {
+        /// The limit.
+        limit: u32,
+    },
+    /// The expression, or the work of multiplying out the model, is beyond a size limit.
     #[error("expression (with its lets substituted) is too large: {what} above {limit}")]
-    TooLarge { what: &'static str, limit: u64 },
+    TooLarge {
+        /// What is counted.
+        what: &'static str,
+        /// The limit.
+        limit: u64,
+    },
 }
 
 impl From<ExprErrorKind> for ExpressionProblem {
@@ -206,6 +289,17 @@ impl From<ExprErrorKind> for ExpressionProblem {
             ExprErrorKind::UnknownName { name } => ExpressionProblem::UnknownName { name },
             other => ExpressionProblem::Syntax(other),
         }
+    }
+}
+
+/// Why a name is refused where it stands, where the reason is not obvious.
+fn not_allowed_note(role: NameRole, context: Context) -> &'static str {
+    match (role, context) {
+        (NameRole::TimeStep, Context::Constant | Context::Parameter) => {
+            "; dt is set by [time], whose values may be expressions of constants, so only \
+             initial values, lets and rates may use it"
+        }
+        _ => "",
     }
 }
 
@@ -221,72 +315,233 @@ fn one_line(message: &str) -> String {
 
 /// What is wrong with a model file.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum ModelErrorKind {
+    /// The file cannot be read.
     #[error("cannot read file: {}", one_line(message))]
-    Io { message: String },
+    Io {
+        /// The system's message.
+        message: String,
+    },
+    /// The text is not TOML.
     #[error(
         "TOML syntax error at line {line}, column {column}: {}",
         one_line(message)
     )]
     TomlSyntax {
+        /// 1-based line.
         line: usize,
+        /// 1-based column, in characters.
         column: usize,
+        /// The TOML parser's message.
         message: String,
     },
     /// A problem located in an expression: `column` is 1-based, in characters of `text`.
     #[error("{problem} at column {column} of {}", quoted(text))]
     Expression {
+        /// The expression as written.
         text: String,
+        /// 1-based column, in characters of `text`.
         column: usize,
+        /// What is wrong.
         problem: ExpressionProblem,
     },
+    /// Lets that use each other in a circle.
     #[error("lets form a cycle: {}", cycle.join(" -> "))]
-    LetCycle { cycle: Vec<String> },
+    LetCycle {
+        /// The lets of the cycle, the first repeated at the end.
+        cycle: Vec<String>,
+    },
+    /// A required key is missing.
     #[error("missing key {key}")]
-    MissingKey { key: &'static str },
+    MissingKey {
+        /// The key.
+        key: &'static str,
+    },
+    /// A key the table does not have.
     #[error("unknown key \"{key}\" (allowed: {})", allowed.join(", "))]
     UnknownKey {
+        /// The key.
         key: String,
+        /// The table's keys.
         allowed: &'static [&'static str],
     },
+    /// A value of the wrong TOML type.
     #[error("expected {expected}, found {found}")]
     WrongType {
+        /// What is expected.
         expected: &'static str,
+        /// What was found ("a string", ...).
         found: &'static str,
     },
+    /// An infinite or NaN number.
     #[error("value {value} is not a finite number")]
-    NotFinite { value: f64 },
+    NotFinite {
+        /// The value.
+        value: f64,
+    },
+    /// A name defined twice.
     #[error("name \"{name}\" is already used by {}", first.with_article())]
-    DuplicateName { name: String, first: NameRole },
-    #[error("name \"{name}\" is reserved ({})", reserved_reason(name))]
-    ReservedName { name: String },
+    DuplicateName {
+        /// The name.
+        name: String,
+        /// What it was first.
+        first: NameRole,
+    },
+    /// A predefined name or a function name used as a name.
+    #[error(
+        "name \"{name}\" is reserved ({}; reserved: {} and the function names)",
+        reserved_reason(name),
+        RESERVED_NAMES.join(", ")
+    )]
+    ReservedName {
+        /// The name.
+        name: String,
+    },
+    /// A name that is not an identifier.
     #[error("\"{name}\" is not a valid name (letters, digits and '_', not starting with a digit)")]
-    InvalidName { name: String },
+    InvalidName {
+        /// The name.
+        name: String,
+    },
+    /// A model `name` unfit for paths.
     #[error(
         "model name \"{name}\" must be non-empty and use only letters, digits, '-', '_' and '.' (not first)"
     )]
-    InvalidModelName { name: String },
+    InvalidModelName {
+        /// The name.
+        name: String,
+    },
+    /// A distribution this crate does not know.
     #[error("unknown distribution \"{name}\" (known: normal, uniform, gamma, beta)")]
-    UnknownDistribution { name: String },
+    UnknownDistribution {
+        /// The name.
+        name: String,
+    },
+    /// Distribution parameters that do not make a distribution.
     #[error("invalid distribution parameters: {error}")]
-    Distribution { error: DistributionError },
+    Distribution {
+        /// Why.
+        error: DistributionError,
+    },
+    /// An integration method this crate does not know.
     #[error("unknown method \"{name}\" (known: euler, heun, rk4)")]
-    UnknownMethod { name: String },
+    UnknownMethod {
+        /// The name.
+        name: String,
+    },
+    /// A `record_every` below 1.
     #[error("record_every must be a positive integer, got {value}")]
-    InvalidRecordEvery { value: i64 },
+    InvalidRecordEvery {
+        /// The value.
+        value: i64,
+    },
+    /// `t_end`, `dt` and `record_every` do not make a time grid.
     #[error("bad time grid: {error}")]
-    TimeGrid { error: TimeGridError },
+    TimeGrid {
+        /// Why.
+        error: TimeGridError,
+    },
+    /// No `[[state]]`.
     #[error("the model has no states (add at least one [[state]])")]
     NoStates,
     /// The compiled system failed its own validation (a bug of this crate if ever seen).
     #[error("compiled system is invalid: {error}")]
-    System { error: SystemError },
+    System {
+        /// Why.
+        error: SystemError,
+    },
+    /// An override names no constant of the model; `note` says what the name is instead, or
+    /// suggests a close name.
+    #[error("\"{name}\" is not a constant of {model}{note}")]
+    UnknownConstant {
+        /// The name given.
+        name: String,
+        /// The model file's label.
+        model: String,
+        /// Empty, or a remark starting with `,` or ` (`.
+        note: String,
+    },
+    /// An override names no input of the model.
+    #[error("\"{name}\" is not an input of {model}{note}")]
+    UnknownInput {
+        /// The name given.
+        name: String,
+        /// The model file's label.
+        model: String,
+        /// Empty, or a remark starting with ` (`.
+        note: String,
+    },
+    /// An override names a parameter the input's distribution does not have.
+    #[error(
+        "input \"{input}\" ({distribution}) has no parameter \"{key}\" (parameters: {})",
+        allowed.join(", ")
+    )]
+    UnknownParameter {
+        /// The input's name.
+        input: String,
+        /// Its distribution: `normal`, `uniform`, `gamma` or `beta`.
+        distribution: String,
+        /// The key given.
+        key: String,
+        /// The distribution's parameters.
+        allowed: &'static [&'static str],
+    },
+    /// An override names a `[time]` value that cannot be overridden.
+    #[error("\"{key}\" is not a [time] value that can be overridden (allowed: {})", allowed.join(", "))]
+    UnknownTimeValue {
+        /// The key given.
+        key: String,
+        /// The keys that can be overridden.
+        allowed: &'static [&'static str],
+    },
+    /// A params file's top-level name is both a constant and a `[time]` key.
+    #[error(
+        "\"{name}\" is both a constant of {model} and a [time] value: set one of them from code, \
+         with Overrides::constant or Overrides::time"
+    )]
+    AmbiguousOverride {
+        /// The name given.
+        name: String,
+        /// The model file's label.
+        model: String,
+    },
+    /// Two overrides set the same value.
+    #[error("set twice (first as {first})")]
+    DuplicateOverride {
+        /// The name of the first of them.
+        first: String,
+    },
+    /// An input's overridden parameters do not make a distribution.
+    #[error("invalid distribution for input \"{input}\" after the override: {error}")]
+    OverriddenDistribution {
+        /// The input's name.
+        input: String,
+        /// Why the parameters were refused.
+        error: DistributionError,
+    },
+    /// `record_every` was overridden by a number that is not a positive integer.
+    #[error("expected a positive integer, got {value}")]
+    NotAPositiveInteger {
+        /// The value given.
+        value: f64,
+    },
+    /// [`crate::embedded_with`] was given a name that is not an embedded model.
+    #[error("no embedded model \"{name}\" (embedded: {})", known.join(", "))]
+    UnknownEmbedded {
+        /// The name given.
+        name: String,
+        /// The embedded models.
+        known: &'static [&'static str],
+    },
 }
 
 fn reserved_reason(name: &str) -> &'static str {
-    if Function::from_name(name).is_some() {
-        "a function name"
-    } else {
-        "the time variable"
+    match name {
+        "t" => "the time variable",
+        "k_step" => "the step index",
+        "dt" => "the time step",
+        _ if Function::from_name(name).is_some() => "a function name",
+        _ => "a predefined name",
     }
 }

@@ -11,7 +11,7 @@
 //! primary    = number | call | name | "(" , sum , ")" ;
 //! call       = function , "(" , [ sum , { "," , sum } ] , ")" ;
 //! function   = "exp" | "log" | "sqrt" | "sin" | "cos" | "tanh" | "abs"
-//!            | "min" | "max" | "step" ;
+//!            | "min" | "max" | "step" | "round" ;
 //! name       = letter , { letter | digit | "_" } ;              (* letter includes "_" *)
 //! number     = digits , [ "." , [ digits ] ] , [ exponent ]
 //!            | "." , digits , [ exponent ] ;
@@ -20,8 +20,15 @@
 //!
 //! Consequences, as in mathematics: `-2^2` is `-(2^2) = -4`, `2^3^2` is `2^(3^2) = 512`,
 //! `a-b-c` is `(a-b)-c`, and `2^-1` is `0.5`. `step(x)` is 1 for `x >= 0` and 0 otherwise (also
-//! 0 for NaN); `min` and `max` take two arguments, every other function one. There is no
-//! implicit multiplication (`2x` is an error) and no unary plus.
+//! 0 for NaN); `round(x)` is the nearest integer, halves away from zero (`round(2.5) = 3`,
+//! `round(-2.5) = -3`, as [`f64::round`]); `min` and `max` take two arguments, every other
+//! function one. There is no implicit multiplication (`2x` is an error) and no unary plus.
+//!
+//! Names are resolved by whoever evaluates the tree. In model files, [`RESERVED_NAMES`] are
+//! predefined: `t` the time, `k_step` the index $k$ of the step being taken ($t_k = k\,\Delta t$;
+//! the same at every Runge–Kutta stage of a step, while `t` moves with the stages) and `dt` the
+//! time step $\Delta t$ of `[time]`; no constant, input, let or state may take these names or a
+//! function's name.
 //!
 //! Columns in errors are 1-based and count characters (not bytes) from the start of the text.
 //! The parser never panics and never recurses without bound: a tree deeper than [`MAX_DEPTH`]
@@ -33,24 +40,46 @@ use std::fmt;
 /// Largest depth of a parsed tree (and of the parser's recursion).
 pub const MAX_DEPTH: usize = 256;
 
+/// The names predefined in model files: the time `t`, the step index `k_step` and the time step
+/// `dt` (see the module documentation).
+pub const RESERVED_NAMES: [&str; 3] = ["t", "k_step", "dt"];
+
+/// The function names, space-separated, for messages.
+fn function_names() -> String {
+    Function::ALL.map(Function::name).join(" ")
+}
+
 /// A built-in function.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[non_exhaustive]
 pub enum Function {
+    /// `exp(x)`.
     Exp,
+    /// `log(x)`, the natural logarithm.
     Log,
+    /// `sqrt(x)`.
     Sqrt,
+    /// `sin(x)`.
     Sin,
+    /// `cos(x)`.
     Cos,
+    /// `tanh(x)`.
     Tanh,
+    /// `abs(x)`.
     Abs,
+    /// `min(x, y)`.
     Min,
+    /// `max(x, y)`.
     Max,
+    /// `step(x)`: 1 for `x >= 0`, else 0 (also for NaN).
     Step,
+    /// `round(x)`: the nearest integer, halves away from zero ([`f64::round`]).
+    Round,
 }
 
 impl Function {
     /// Every function, in the order of the grammar.
-    pub const ALL: [Function; 10] = [
+    pub const ALL: [Function; 11] = [
         Function::Exp,
         Function::Log,
         Function::Sqrt,
@@ -61,6 +90,7 @@ impl Function {
         Function::Min,
         Function::Max,
         Function::Step,
+        Function::Round,
     ];
 
     /// The function of that name, if any.
@@ -68,6 +98,7 @@ impl Function {
         Function::ALL.into_iter().find(|f| f.name() == name)
     }
 
+    /// The name in the grammar.
     pub fn name(self) -> &'static str {
         match self {
             Function::Exp => "exp",
@@ -80,6 +111,7 @@ impl Function {
             Function::Min => "min",
             Function::Max => "max",
             Function::Step => "step",
+            Function::Round => "round",
         }
     }
 
@@ -112,6 +144,7 @@ impl Function {
                     0.0
                 }
             }
+            Function::Round => x.round(),
         }
     }
 }
@@ -125,14 +158,20 @@ impl fmt::Display for Function {
 /// A binary operator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum BinaryOp {
+    /// `+`.
     Add,
+    /// `-`.
     Sub,
+    /// `*`.
     Mul,
+    /// `/`.
     Div,
+    /// `^`.
     Pow,
 }
 
 impl BinaryOp {
+    /// The operator's character.
     pub fn symbol(self) -> char {
         match self {
             BinaryOp::Add => '+',
@@ -175,27 +214,40 @@ pub fn integer_exponent(b: f64) -> Option<i32> {
 /// A parsed expression. Columns are 1-based character positions in the source text.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Ast {
+    /// A number.
     Number(f64),
+    /// A name.
     Name {
+        /// The name.
         name: String,
+        /// Where it starts.
         column: usize,
     },
     /// Unary minus; `column` is that of the `-`.
     Neg {
+        /// What is negated.
         operand: Box<Ast>,
+        /// Where the `-` is.
         column: usize,
     },
     /// `column` is that of the operator.
     Binary {
+        /// The operator.
         op: BinaryOp,
+        /// Left operand.
         lhs: Box<Ast>,
+        /// Right operand.
         rhs: Box<Ast>,
+        /// Where the operator is.
         column: usize,
     },
     /// `column` is that of the function name.
     Call {
+        /// The function.
         function: Function,
+        /// Its arguments, [`Function::arity`] of them.
         args: Vec<Ast>,
+        /// Where the function name starts.
         column: usize,
     },
 }
@@ -244,49 +296,98 @@ impl Ast {
 
 /// What is wrong with an expression's text.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum ExprErrorKind {
+    /// Nothing but white space.
     #[error("empty expression")]
     Empty,
+    /// A character that no token starts with.
     #[error("unexpected character '{character}'")]
-    UnexpectedCharacter { character: char },
+    UnexpectedCharacter {
+        /// The character.
+        character: char,
+    },
+    /// A number that does not parse (`1.2.3`).
     #[error("malformed number \"{text}\"")]
-    MalformedNumber { text: String },
+    MalformedNumber {
+        /// Its text.
+        text: String,
+    },
+    /// A number beyond `f64` (`1e999`).
     #[error("number \"{text}\" is out of range")]
-    NumberOutOfRange { text: String },
+    NumberOutOfRange {
+        /// Its text.
+        text: String,
+    },
+    /// A token where another was expected.
     #[error("unexpected {found}, expected {expected}")]
     UnexpectedToken {
+        /// The token found, described.
         found: String,
+        /// What could stand there.
         expected: &'static str,
     },
+    /// The text ends where more was expected.
     #[error("unexpected end of expression, expected {expected}")]
-    UnexpectedEnd { expected: &'static str },
+    UnexpectedEnd {
+        /// What could stand there.
+        expected: &'static str,
+    },
+    /// A `(` never closed (the column is the `(`).
     #[error("unbalanced parentheses: this '(' is never closed")]
     UnclosedParenthesis,
+    /// A `)` never opened.
     #[error("unbalanced parentheses: this ')' has no matching '('")]
     UnmatchedParenthesis,
+    /// More text after a complete expression (`2x`, `a b`).
     #[error("trailing input: {found} after a complete expression")]
-    TrailingInput { found: String },
-    #[error("unknown function \"{name}\" (functions: exp log sqrt sin cos tanh abs min max step)")]
-    UnknownFunction { name: String },
+    TrailingInput {
+        /// The first extra token, described.
+        found: String,
+    },
+    /// A call of a name that is not a function.
+    #[error("unknown function \"{name}\" (functions: {})", function_names())]
+    UnknownFunction {
+        /// The name.
+        name: String,
+    },
+    /// A function called with the wrong number of arguments.
     #[error("function {function} takes {expected} argument(s), got {found}")]
     WrongArgumentCount {
+        /// The function.
         function: Function,
+        /// Its arity.
         expected: usize,
+        /// Arguments given.
         found: usize,
     },
+    /// A function name without `(`.
     #[error("function {function} needs its arguments in parentheses")]
-    FunctionWithoutArguments { function: Function },
+    FunctionWithoutArguments {
+        /// The function.
+        function: Function,
+    },
+    /// Nesting beyond [`MAX_DEPTH`].
     #[error("expression nested deeper than {limit} levels")]
-    TooDeep { limit: usize },
+    TooDeep {
+        /// The limit.
+        limit: usize,
+    },
+    /// A name the evaluator does not know ([`Ast::eval`], [`evaluate`]).
     #[error("unknown name \"{name}\"")]
-    UnknownName { name: String },
+    UnknownName {
+        /// The name.
+        name: String,
+    },
 }
 
 /// An error in an expression, at a 1-based character column.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{kind} at column {column}")]
 pub struct ExprError {
+    /// What is wrong.
     pub kind: ExprErrorKind,
+    /// 1-based column, in characters.
     pub column: usize,
 }
 
