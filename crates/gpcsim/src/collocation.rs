@@ -1,12 +1,15 @@
 //! Non-intrusive polynomial chaos by pseudo-spectral projection (stochastic collocation).
 //!
-//! Each input $u_j = a_j + b_j\,\xi_j$ is an affine image of a standard variable $\xi_j$ of its
+//! Each input `u_j = a_j + b_j ξ_j` is an affine image of a standard variable `ξ_j` of its
 //! Askey family ([`Distribution::family`](crate::distribution::Distribution::family)). The
-//! states are expanded over the total-degree-$p$ orthonormal basis
-//! $\{\Phi_\alpha\}_{|\alpha| \le p}$ of those families, and the coefficients are computed by a
-//! quadrature rule $\{(\xi_q, w_q)\}$ of the joint measure:
-//! $$ c_{s,\alpha}(t_r) = E\big[x_s(t_r)\,\Phi_\alpha\big]
-//!    \approx \sum_q w_q\, x_s(t_r; u(\xi_q))\, \Phi_\alpha(\xi_q), $$
+//! states are expanded over the total-degree-p orthonormal basis `{Φ_α : |α| ≤ p}` of those
+//! families, and the coefficients are computed by a quadrature rule `{(ξ_q, w_q)}` of the joint
+//! measure:
+//!
+//! ```text
+//! c_{s,α}(t_r) = E[x_s(t_r) Φ_α]  ≈  Σ_q w_q · x_s(t_r; u(ξ_q)) · Φ_α(ξ_q),
+//! ```
+//!
 //! the semantics of [`Pce::project`](crate::pce::Pce::project). Every node is one deterministic
 //! run of the [batch simulator](crate::simulate); nodes run in parallel chunks and each chunk
 //! accumulates its share of the coefficients as the trajectories are produced (no trajectory is
@@ -14,19 +17,34 @@
 //! threads.
 //!
 //! ## Grids
-//! **Tensor** Gauss: $n$ points per input, $n^d$ nodes. A Gauss rule of $n$ points integrates
-//! polynomials of degree $\le 2n - 1$ exactly in each variable, so with $n \ge p + 1$ the
-//! projection is *exact* whenever the model output is a polynomial of degree $\le p$ in each
-//! $\xi_j$ ($\Phi_\alpha\, x$ then has degree $\le 2p$ per variable). For other outputs the
-//! projection is approximate (*aliasing* of the unresolved high-degree part onto the basis).
+//! **Tensor** Gauss: n points per input, nᵈ nodes. A Gauss rule of n points integrates
+//! polynomials of degree ≤ 2n − 1 exactly in each variable, so with n ≥ p + 1 the projection is
+//! *exact* whenever the model output is a polynomial of degree ≤ p in each `ξ_j` (`Φ_α x` then
+//! has degree ≤ 2p per variable). For other outputs the projection is approximate (*aliasing* of
+//! the unresolved high-degree part onto the basis).
 //!
 //! **Smolyak** sparse grid ([`crate::quadrature::smolyak`]): the combination of Gauss rules
-//! of grid level `ℓ` integrates every polynomial of *total* degree `≤ 2ℓ + 1` exactly, so with
-//! `ℓ ≥ p` the projection of an output of total degree `≤ p` is exact; otherwise it is
+//! of grid level ℓ integrates every polynomial of *total* degree ≤ 2ℓ + 1 exactly, so with
+//! ℓ ≥ p the projection of an output of total degree ≤ p is exact; otherwise it is
 //! approximate (aliasing, and the negative weights can amplify it).
 //!
 //! Grids whose node count (an upper bound for Smolyak, before merging) exceeds
 //! [`Collocation::NODE_LIMIT`] are refused before anything is built.
+//!
+//! ```
+//! use gpcsim::{collocation::Collocation, integrate::SolverSettings, test_models};
+//!
+//! // dy/dt = −k y, y(0) = 1, k ~ U(0, 1), forward Euler with dt = 10⁻³ on [0, 1].
+//! let problem = test_models::decay_uniform();
+//! let settings = SolverSettings::default().with_record_every(100).unwrap();
+//! let result = Collocation::new(4).with_settings(settings).run(&problem).unwrap();
+//! assert_eq!(result.nodes, 5); // 5 Gauss–Legendre points
+//! let last = result.pce.len() - 1;
+//! // E[y(1)] of the Euler solution: (1 − (1 − dt)^(1/dt + 1)) / (dt (1/dt + 1)).
+//! let dt: f64 = 1e-3;
+//! let exact = (1.0 - (1.0 - dt).powf(1.0 / dt + 1.0)) / (dt * (1.0 / dt + 1.0));
+//! assert!((result.pce.mean(last, 0) - exact).abs() < 1e-9);
+//! ```
 //!
 //! ## References
 //! D. Xiu, *Numerical Methods for Stochastic Computations*, Princeton 2010, ch. 7;
@@ -50,7 +68,8 @@ use std::time::Instant;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Grid {
-    /// Tensor product of Gauss rules with `points_per_dim` points each.
+    /// Tensor product of Gauss rules with `points_per_dim` points each: `points_per_dimᵈ`
+    /// nodes over d inputs.
     Tensor {
         /// Gauss points per input.
         points_per_dim: usize,
@@ -88,7 +107,7 @@ pub enum CollocationError {
     TooManyNodes {
         /// The grid asked for.
         grid: Grid,
-        /// Inputs.
+        /// Number of inputs (dimensions of the grid).
         dims: usize,
         /// Its node count (an upper bound for Smolyak grids).
         estimated: u128,
@@ -127,7 +146,7 @@ pub struct CollocationResult {
     pub pce: PceTrajectory,
     /// Quadrature nodes simulated (after merging, for Smolyak).
     pub nodes: usize,
-    /// Wall time of the whole run.
+    /// Wall time of the whole run, in seconds.
     pub wall_seconds: f64,
     /// Adds and multiplies per node per time step of the simulation
     /// ([`BatchPlan::flops_per_sample_step`]).
@@ -141,7 +160,7 @@ const CHUNK: usize = 64;
 type Share = Vec<f64>;
 
 impl Collocation {
-    /// Refuses grids with more nodes than this.
+    /// Refuses grids with more nodes than this (for Smolyak grids: a larger upper bound).
     pub const NODE_LIMIT: usize = 10_000_000;
 
     /// Degree `degree` on the tensor grid of `degree + 1` Gauss points per input, Euler.
@@ -171,7 +190,13 @@ impl Collocation {
     }
 
     /// Node count over `dims` inputs: exact for tensor grids, an upper bound (before merging)
-    /// for Smolyak grids.
+    /// for Smolyak grids. Saturates at `u128::MAX`.
+    ///
+    /// ```
+    /// use gpcsim::collocation::Collocation;
+    /// assert_eq!(Collocation::tensor(2, 3).estimated_nodes(4), 81); // 3⁴
+    /// assert!(Collocation::smolyak(2, 2).estimated_nodes(6) <= 91);
+    /// ```
     pub fn estimated_nodes(&self, dims: usize) -> u128 {
         match self.grid {
             Grid::Tensor { points_per_dim } => {
@@ -181,7 +206,14 @@ impl Collocation {
         }
     }
 
-    /// The quadrature rule over the standard variables of `families`.
+    /// The quadrature rule over the standard variables of `families` (one per input).
+    ///
+    /// # Errors
+    ///
+    /// [`CollocationError::NoInputs`] if `families` is empty;
+    /// [`CollocationError::TooManyNodes`] above [`Collocation::NODE_LIMIT`];
+    /// [`CollocationError::ZeroPoints`] for a tensor grid of 0 points per input;
+    /// [`CollocationError::Quadrature`] if a Gauss rule cannot be built.
     pub fn rule(&self, families: &[Family]) -> Result<TensorRule, CollocationError> {
         let dims = families.len();
         if dims == 0 {
@@ -211,7 +243,16 @@ impl Collocation {
         }
     }
 
-    /// Projects every state of `problem` at every recorded time onto the basis.
+    /// Projects every state of `problem` at every recorded time onto the basis (see the
+    /// module for the example and the exactness).
+    ///
+    /// # Errors
+    ///
+    /// [`CollocationError::NoInputs`] if the problem has no uncertain inputs;
+    /// [`CollocationError::Basis`] if the basis cannot be built; those of
+    /// [`Collocation::rule`]; [`CollocationError::Diverged`] if a node's simulation becomes
+    /// non-finite (with the node's index and input values in [`Run::Node`]);
+    /// [`CollocationError::Simulate`] if the simulator refuses a batch.
     pub fn run(&self, problem: &Problem) -> Result<CollocationResult, CollocationError> {
         let start = Instant::now();
         let system = problem.system();
@@ -386,7 +427,7 @@ mod tests {
         term(c, None, powers, &[])
     }
 
-    /// Raw moments $E[u^k]$, $k = 0..=4$, by a 10-point Gauss rule of the family (exact).
+    /// Raw moments `E[uᵏ]`, k = 0..=6, by a 10-point Gauss rule of the family (exact).
     fn moments(d: Distribution) -> [f64; 7] {
         let rule = GaussRule::new(d.family(), 10).unwrap();
         std::array::from_fn(|k| rule.integrate(|xi| d.from_standard(xi).powi(k as i32)))

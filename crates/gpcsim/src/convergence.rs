@@ -1,15 +1,28 @@
 //! Convergence and cost: gPC of increasing degree and Monte Carlo of increasing size against a
 //! high-degree gPC reference, with FLOPs per time step counted from the kernels.
 //!
-//! For each method and size, and each state, the root-mean-square error over all recorded
+//! For each method and size, and each state, the root-mean-square error over all K recorded
 //! times of the mean and of the standard deviation against the reference,
-//! $$ \mathrm{RMSE}_\mu = \Big(\tfrac{1}{K}\sum_k (\mu(t_k) - \mu_\text{ref}(t_k))^2\Big)^{1/2}. $$
-//! Monte Carlo's error of the mean is $\sigma/\sqrt N$, so the sample size that matches a gPC
-//! error is, from the standard error,
-//! $$ N_\text{eq} = \overline{\sigma^2_\text{ref}} / \mathrm{RMSE}_\mu^2 ,$$
-//! with $\overline{\sigma^2_\text{ref}}$ the reference variance averaged over time; and, per time
-//! step as the paper writes it, $N(t_k) = \sigma^2(t_k)/(\mu(t_k) - \mu_\text{ref}(t_k))^2$,
-//! summarised by its median over time. Monte Carlo's cost grows linearly in $N$: beyond the
+//!
+//! ```text
+//! RMSE_μ = ( (1/K) Σ_k (μ(t_k) − μ_ref(t_k))² )^(1/2)
+//! ```
+//!
+//! (and `RMSE_σ` likewise). Monte Carlo's error of the mean is σ/√N, so the sample size that
+//! matches a gPC error is, from the standard error,
+//!
+//! ```text
+//! N_eq = σ̄²_ref / RMSE_μ²
+//! ```
+//!
+//! with `σ̄²_ref` the reference variance averaged over time; and, per time step as the paper
+//! writes it,
+//!
+//! ```text
+//! N(t_k) = σ²_ref(t_k) / (μ(t_k) − μ_ref(t_k))²
+//! ```
+//!
+//! summarised by its median over time. Monte Carlo's cost grows linearly in N: beyond the
 //! largest measured size its FLOPs and wall time are extrapolated linearly from the measured
 //! per-sample figures, and marked as such.
 
@@ -19,36 +32,75 @@ use crate::montecarlo::MonteCarlo;
 use crate::stats::Statistics;
 use crate::system::Problem;
 
-/// Why a convergence study was refused.
+/// Why a convergence study was refused or stopped.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum ConvergenceError {
+    /// The reference degree is not above the largest studied degree.
     #[error("reference degree {reference} must be above the largest studied degree {max}")]
-    ReferenceNotAbove { reference: usize, max: usize },
+    ReferenceNotAbove {
+        /// The reference degree ([`ConvergenceConfig::reference_degree`]).
+        reference: usize,
+        /// The largest studied degree ([`ConvergenceConfig::max_degree`]).
+        max: usize,
+    },
+    /// [`ConvergenceConfig::max_degree`] is 0: no gPC degree to study.
     #[error("the largest studied degree must be at least 1")]
     NoDegrees,
+    /// [`ConvergenceConfig::mc_samples`] is empty.
     #[error("the Monte Carlo sample list is empty")]
     EmptySamples,
+    /// The Monte Carlo sample sizes are not strictly increasing, or the first is below 2.
     #[error("Monte Carlo sample sizes must be increasing and >= 2: {previous} then {next}")]
-    SamplesNotIncreasing { previous: u64, next: u64 },
+    SamplesNotIncreasing {
+        /// The earlier size (the first size itself when that is below 2).
+        previous: u64,
+        /// The size after it (again the first size when that is below 2).
+        next: u64,
+    },
+    /// The Monte Carlo part is estimated ([`estimate_mc_seconds`]) to take longer than
+    /// [`ConvergenceConfig::limit_seconds`].
     #[error(
         "the study would take about {estimated_seconds:.0} s of Monte Carlo (limit {limit_seconds:.0} s): use fewer or smaller sample sizes"
     )]
     TooSlow {
+        /// The estimate, in seconds.
         estimated_seconds: f64,
+        /// The limit, in seconds.
         limit_seconds: f64,
     },
+    /// A method failed, e.g. a run diverged.
     #[error(transparent)]
     Method(#[from] MethodError),
 }
 
 /// What to study.
+///
+/// ```
+/// use gpcsim::convergence::{ConvergenceConfig, ConvergenceError};
+/// let config = ConvergenceConfig::default();
+/// assert!(config.validate().is_ok());
+/// let bad = ConvergenceConfig {
+///     reference_degree: 4,
+///     ..config
+/// };
+/// assert!(matches!(
+///     bad.validate(),
+///     Err(ConvergenceError::ReferenceNotAbove { reference: 4, max: 4 })
+/// ));
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct ConvergenceConfig {
+    /// The largest gPC degree studied: degrees `1..=max_degree` (at least 1).
     pub max_degree: usize,
+    /// Degree of the gPC reference; above `max_degree`.
     pub reference_degree: usize,
+    /// Monte Carlo sample sizes, strictly increasing, each at least 2.
     pub mc_samples: Vec<u64>,
+    /// Seed of the Monte Carlo streams, the same for every size.
     pub seed: u64,
-    /// Refuse studies whose Monte Carlo part is estimated above this (at 1 GFLOP/s per core).
+    /// Refuse studies whose Monte Carlo part is estimated above this many seconds (at
+    /// 1 GFLOP/s per core).
     pub limit_seconds: f64,
     /// How every method integrates.
     pub settings: SolverSettings,
@@ -68,6 +120,16 @@ impl Default for ConvergenceConfig {
 }
 
 impl ConvergenceConfig {
+    /// Checks the degrees and sample sizes (not the cost: [`run`] checks that against
+    /// [`ConvergenceConfig::limit_seconds`]).
+    ///
+    /// # Errors
+    ///
+    /// [`ConvergenceError::NoDegrees`] if `max_degree` is 0;
+    /// [`ConvergenceError::ReferenceNotAbove`] unless `reference_degree > max_degree`;
+    /// [`ConvergenceError::EmptySamples`] if `mc_samples` is empty;
+    /// [`ConvergenceError::SamplesNotIncreasing`] unless the sizes increase strictly from at
+    /// least 2.
     pub fn validate(&self) -> Result<(), ConvergenceError> {
         if self.max_degree == 0 {
             return Err(ConvergenceError::NoDegrees);
@@ -103,11 +165,14 @@ impl ConvergenceConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
+    /// Stochastic Galerkin (gPC) of some degree.
     Gpc,
+    /// Monte Carlo with some number of samples.
     Mc,
 }
 
 impl Method {
+    /// The lowercase name used in tables, as serialised (`gpc`, `mc`).
     pub fn name(&self) -> &'static str {
         match self {
             Method::Gpc => "gpc",
@@ -119,13 +184,21 @@ impl Method {
 /// One method, size and state.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ConvergenceRow {
+    /// The method measured.
     pub method: Method,
     /// Degree (gPC) or number of samples (MC).
     pub size: u64,
+    /// The state's name.
     pub state: String,
+    /// `RMSE_μ`, the RMSE of the mean against the reference over the recorded times (in the
+    /// state's unit).
     pub rmse_mean: f64,
+    /// `RMSE_σ`, the RMSE of the standard deviation (in the state's unit).
     pub rmse_std: f64,
+    /// Floating-point operations of one time step of the whole method
+    /// ([`Cost::flops_per_step`](crate::method::Cost::flops_per_step)).
     pub flops_per_step: u64,
+    /// Online wall time per time step, in seconds.
     pub wall_s_per_step: f64,
     /// gPC: the Monte Carlo size of equal accuracy of the mean (standard error form);
     /// MC: its own size.
@@ -135,18 +208,31 @@ pub struct ConvergenceRow {
 /// Headline figures for one gPC degree and one state.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Equivalence {
+    /// The gPC degree p.
     pub degree: usize,
+    /// Basis size M of that degree.
     pub terms: usize,
+    /// The state's name.
     pub state: String,
+    /// Floating-point operations of one time step of the gPC coefficient system.
     pub gpc_flops_per_step: u64,
+    /// gPC online wall time per time step, in seconds.
     pub gpc_wall_s_per_step: f64,
-    /// $N_\text{eq} = \overline{\sigma^2}/\mathrm{RMSE}^2$.
+    /// `N_eq = σ̄²_ref / RMSE_μ²` ([`equivalent_samples`]).
     pub equivalent_samples: f64,
-    /// Median over time of $\sigma^2/(\mu - \mu_\text{ref})^2$ (the paper's form).
+    /// Median over time of `σ²_ref / (μ − μ_ref)²`, the paper's form
+    /// ([`equivalent_samples_paper`]).
     pub equivalent_samples_paper: f64,
+    /// Floating-point operations per time step of Monte Carlo with `equivalent_samples`
+    /// samples: `N_eq` times the measured cost per sample and step.
     pub mc_flops_per_step: f64,
+    /// Wall time per time step of Monte Carlo with `equivalent_samples` samples, in seconds:
+    /// `N_eq` times the measured time per sample and step.
     pub mc_wall_s_per_step: f64,
+    /// `mc_flops_per_step / gpc_flops_per_step`: how many times more operations Monte Carlo
+    /// needs for the same accuracy of the mean.
     pub flops_ratio: f64,
+    /// `mc_wall_s_per_step / gpc_wall_s_per_step`, the same for wall time.
     pub wall_ratio: f64,
     /// True when the equivalent size is beyond the largest measured Monte Carlo run.
     pub extrapolated: bool,
@@ -161,18 +247,26 @@ pub const EXTRAPOLATION_LIMIT: f64 = 1e13;
 /// Everything the study measured.
 #[derive(Debug, Clone)]
 pub struct ConvergenceResult {
+    /// One row per method, size and state: the gPC degrees in increasing order, then the
+    /// Monte Carlo sizes.
     pub rows: Vec<ConvergenceRow>,
+    /// One per gPC degree and state.
     pub equivalences: Vec<Equivalence>,
+    /// Mean and standard deviation of the reference gPC.
     pub reference: Statistics,
+    /// Degree of the reference.
     pub reference_degree: usize,
+    /// Time steps of the problem's grid.
     pub steps: usize,
-    /// Monte Carlo cost per sample and time step, measured on the largest run.
+    /// Monte Carlo floating-point operations per sample and time step, measured on the largest
+    /// run.
     pub mc_flops_per_sample_step: u64,
+    /// Monte Carlo wall time per sample and time step, in seconds, measured on the largest run.
     pub mc_wall_s_per_sample_step: f64,
 }
 
 /// Seconds the study's Monte Carlo runs would take, estimated before running from the counted
-/// FLOPs at 1 GFLOP/s per core.
+/// FLOPs at 1 GFLOP/s per core, over the cores of the current rayon pool.
 pub fn estimate_mc_seconds(problem: &Problem, config: &ConvergenceConfig) -> f64 {
     let plan = crate::simulate::BatchPlan::new(problem, config.settings);
     let per_sample = plan.flops_per_sample_step() as f64 * problem.grid.steps() as f64;
@@ -182,7 +276,13 @@ pub fn estimate_mc_seconds(problem: &Problem, config: &ConvergenceConfig) -> f64
 }
 
 /// Runs the study: reference, gPC degrees 1..=max, Monte Carlo at every size, all through the
-/// [`Method`](crate::method::Method) interface.
+/// [`Method`](crate::method::Method) interface. `progress` gets one line before each run.
+///
+/// # Errors
+///
+/// Those of [`ConvergenceConfig::validate`]; [`ConvergenceError::TooSlow`] if the Monte Carlo
+/// part is estimated above [`ConvergenceConfig::limit_seconds`]; [`ConvergenceError::Method`]
+/// if a run fails (e.g. diverges).
 pub fn run(
     problem: &Problem,
     config: &ConvergenceConfig,
@@ -291,7 +391,19 @@ pub fn run(
     })
 }
 
-/// $\overline{\sigma^2_\text{ref}}/\mathrm{RMSE}^2$; infinite when the error is exactly zero.
+/// `σ̄²_ref / RMSE_μ²`, with `σ̄²_ref` the variance of state `s` in `reference` averaged over its
+/// recorded times: the Monte Carlo sample size whose standard error of the mean is `rmse_mean`.
+/// Infinite when the error is exactly zero.
+///
+/// ```
+/// use gpcsim::{convergence::equivalent_samples, stats::Statistics};
+/// let mut reference = Statistics::with_capacity(1, 2);
+/// reference.push(0.0, &[1.0], &[1.0]);
+/// reference.push(1.0, &[1.0], &[3.0]);
+/// // σ̄² = (1 + 9)/2 = 5, so an RMSE of 0.01 matches N = 5/10⁻⁴ = 50 000 samples.
+/// assert!((equivalent_samples(&reference, 0, 0.01) - 5e4).abs() < 1e-6);
+/// assert_eq!(equivalent_samples(&reference, 0, 0.0), f64::INFINITY);
+/// ```
 pub fn equivalent_samples(reference: &Statistics, s: usize, rmse_mean: f64) -> f64 {
     let n = reference.len().max(1) as f64;
     let var: f64 = (0..reference.len())
@@ -305,8 +417,10 @@ pub fn equivalent_samples(reference: &Statistics, s: usize, rmse_mean: f64) -> f
     }
 }
 
-/// Median over recorded times of $\sigma^2_\text{ref}/(\mu - \mu_\text{ref})^2$, skipping times
-/// where both are zero (e.g. $t = 0$).
+/// Median over recorded times of `σ²_ref / (μ − μ_ref)²` for state `s`, with μ from `stats` and
+/// `σ_ref`, `μ_ref` from `reference` (the upper median for an even count). Times where the
+/// reference variance is zero (e.g. t = 0) are skipped; times of zero error count as infinite.
+/// NaN when no time is left.
 pub fn equivalent_samples_paper(stats: &Statistics, reference: &Statistics, s: usize) -> f64 {
     let mut values: Vec<f64> = (0..stats.len().min(reference.len()))
         .filter_map(|r| {

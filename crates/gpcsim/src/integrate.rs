@@ -123,8 +123,14 @@ impl ButcherTableau {
     }
 
     /// Floating-point adds and multiplies of one step, per entry of the state vector, besides
-    /// the `s` right-hand-side evaluations: the stage states and the weighted sum, as
-    /// [`explicit_step`] executes them.
+    /// the `s` right-hand-side evaluations: the stage states and the weighted sum, as the
+    /// stepper executes them (products by a numerator of 1 skipped).
+    ///
+    /// ```
+    /// use gpcsim::integrate::{EULER, RK4};
+    /// assert_eq!(EULER.update_flops_per_entry(), 2); // x + h·k₁
+    /// assert_eq!(RK4.update_flops_per_entry(), 13);
+    /// ```
     pub fn update_flops_per_entry(&self) -> u64 {
         let stages: u64 = self.a.iter().map(|row| 2 * row.len() as u64).sum();
         if self.stages() == 1 && self.b_numerators[0] == 1.0 {
@@ -184,7 +190,19 @@ impl SolverSettings {
             record_every: 1,
         }
     }
-    /// Keep every `record_every`-th step (and always the last) in the outputs.
+    /// Keep every `record_every`-th step (and always the first and the last) in the outputs.
+    ///
+    /// # Errors
+    ///
+    /// [`SettingsError::ZeroRecordEvery`] if `record_every` is 0.
+    ///
+    /// ```
+    /// use gpcsim::integrate::{Integrator, SolverSettings};
+    /// let settings = SolverSettings::new(Integrator::Rk4).with_record_every(4).unwrap();
+    /// assert_eq!(settings.recorded_steps(10), [0, 4, 8, 10]);
+    /// assert_eq!(settings.recorded_len(10), 4);
+    /// assert!(SolverSettings::default().with_record_every(0).is_err());
+    /// ```
     pub fn with_record_every(mut self, record_every: usize) -> Result<Self, SettingsError> {
         if record_every == 0 {
             return Err(SettingsError::ZeroRecordEvery { record_every });

@@ -38,6 +38,8 @@
 //! gpc.predict(horizon, horizon, &mut x, &mut workspace, None).unwrap();
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod basis;
 pub mod collocation;
 pub mod convergence;

@@ -1,35 +1,53 @@
 //! Reproducible parallel Monte Carlo (and randomised quasi-Monte Carlo) with streaming moments.
 //!
-//! $N$ input vectors $u^{(i)}$ are drawn from the inputs' distributions, each is integrated with
+//! N input vectors `u⁽ⁱ⁾` are drawn from the inputs' distributions, each is integrated with
 //! the [batch simulator](crate::simulate), and the sample mean and the sample standard deviation
-//! (with $N-1$) of every state at every recorded time are returned, with the standard error of
-//! the mean $\hat\sigma/\sqrt N$.
+//! (with N − 1) of every state at every recorded time are returned, with the standard error of
+//! the mean σ̂/√N.
+//!
+//! ```
+//! use gpcsim::{montecarlo::MonteCarlo, test_models};
+//!
+//! // dy/dt = −k y, y(0) = 1, k ~ U(0, 1): E[y(1)] ≈ 1 − 1/e.
+//! let problem = test_models::decay_uniform();
+//! let result = MonteCarlo::new(1_000, 42).unwrap().run(&problem, &mut |_, _| {}).unwrap();
+//! let last = result.stats.len() - 1;
+//! let (mean, se) = (result.stats.mean(last, 0), result.standard_error(last, 0));
+//! assert!((mean - (1.0 - (-1.0f64).exp())).abs() < 5.0 * se, "{mean} ± {se}");
+//! // The same seed gives the same bits, whatever the number of threads.
+//! let again = MonteCarlo::new(1_000, 42).unwrap().run(&problem, &mut |_, _| {}).unwrap();
+//! assert_eq!(again.stats, result.stats);
+//! ```
 //!
 //! ## Reproducibility
-//! Samples are split by index into fixed chunks of `chunk` samples; chunk $c$ holds samples
-//! $c\cdot\text{chunk} \ldots$ and draws its inputs from its own stream: a
-//! `Xoshiro256PlusPlus` seeded with `seed`, then jumped $c$ times by $2^{128}$ (`jump_ce(c, 128)`,
-//! i.e. `jump()` $c$ times), so streams never overlap. A chunk's samples run as one batch, and the
-//! chunk reduces its trajectories to per-(time, state) count, mean and centred sum of squares
-//! $M_2$ (two passes over the chunk's lanes). Chunks are processed in waves of [`WAVE`] chunks in
-//! parallel with rayon, and merged *in chunk order* with Chan's formula
-//! $$ n = n_a + n_b,\quad \delta = \bar x_b - \bar x_a,\quad
-//!    \bar x = \bar x_a + \delta\,\frac{n_b}{n},\quad
-//!    M_2 = M_{2,a} + M_{2,b} + \delta^2\,\frac{n_a n_b}{n}, $$
+//! Samples are split by index into fixed chunks of `chunk` samples; chunk c holds samples
+//! `c·chunk …` and draws its inputs from its own stream: a `Xoshiro256PlusPlus` seeded with
+//! `seed`, then jumped c times by 2¹²⁸ (`jump_ce(c, 128)`, i.e. `jump()` c times), so streams
+//! never overlap. A chunk's samples run as one batch, and the chunk reduces its trajectories to
+//! per-(time, state) count, mean and centred sum of squares M₂ (two passes over the chunk's
+//! lanes). Chunks are processed in waves of [`WAVE`] chunks in parallel with rayon, and merged
+//! *in chunk order* with Chan's formula
+//!
+//! ```text
+//! n  = n_a + n_b
+//! δ  = x̄_b − x̄_a
+//! x̄  = x̄_a + δ · n_b / n
+//! M₂ = M₂_a + M₂_b + δ² · n_a n_b / n
+//! ```
+//!
 //! so the result is bit-identical for any number of threads, and memory is
-//! $O(\text{WAVE}\times\text{recorded steps}\times\text{states})$ whatever $N$. The result does
-//! depend on `chunk` (it defines the streams).
+//! O(WAVE × recorded steps × states) whatever N. The result does depend on `chunk` (it defines
+//! the streams).
 //!
 //! ## Quasi-Monte Carlo
 //! [`Sampling::Qmc`] uses Owen-scrambled Sobol' points (Burley 2020, `sobol_burley`), one
 //! dimension per input (at most [`QMC_MAX_DIMENSIONS`]), mapped through each input's inverse CDF.
-//! `sobol_burley` returns `f32` multiples of $2^{-23}$ in $[0, 1)$; each is moved to the middle of
-//! its cell, $p = v + 2^{-24} \in [2^{-24}, 1 - 2^{-24}]$, which keeps $p$ inside the open
-//! interval (finite quantiles); the quantisation is far below Monte Carlo resolution. The sequence has at most
-//! $2^{16}$ points per seed, so sample $i$ uses point $i \bmod 2^{16}$ of the sequence scrambled
-//! with a seed derived from `seed` and $\lfloor i / 2^{16}\rfloor$: independent randomised
-//! replicates of $2^{16}$ points each. Use $N$ a power of two (or a multiple of $2^{16}$) for
-//! the best balance.
+//! `sobol_burley` returns `f32` multiples of 2⁻²³ in `[0, 1)`; each is moved to the middle of
+//! its cell, `p = v + 2⁻²⁴ ∈ [2⁻²⁴, 1 − 2⁻²⁴]`, which keeps p inside the open interval (finite
+//! quantiles); the quantisation is far below Monte Carlo resolution. The sequence has at most
+//! 2¹⁶ points per seed, so sample i uses point `i mod 2¹⁶` of the sequence scrambled with a seed
+//! derived from `seed` and `⌊i / 2¹⁶⌋`: independent randomised replicates of 2¹⁶ points each.
+//! Use N a power of two (or a multiple of 2¹⁶) for the best balance.
 //!
 //! ## References
 //! T. F. Chan, G. H. Golub, R. J. LeVeque, *Updating formulae and a pairwise algorithm for
@@ -68,6 +86,7 @@ pub enum Sampling {
 }
 
 impl Sampling {
+    /// The lowercase name used in model files and reports, as serialised (`random`, `qmc`).
     pub fn name(&self) -> &'static str {
         match self {
             Sampling::Random => "random",
@@ -131,12 +150,18 @@ pub struct MonteCarlo {
 /// What a run returns.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MonteCarloResult {
-    /// Sample mean and sample standard deviation ($N-1$) of every state at every recorded time.
+    /// Sample mean and sample standard deviation (with N − 1) of every state at every recorded
+    /// time.
     pub stats: Statistics,
+    /// Number of samples N.
     pub samples: u64,
+    /// The seed of the streams.
     pub seed: u64,
+    /// How the inputs were drawn.
     pub sampling: Sampling,
+    /// Samples per chunk (it defines the streams).
     pub chunk: usize,
+    /// Wall time of the whole run, in seconds.
     pub wall_seconds: f64,
     /// Adds and multiplies per sample per time step ([`BatchPlan::flops_per_sample_step`]).
     pub flops_per_sample_step: u64,
@@ -145,7 +170,7 @@ pub struct MonteCarloResult {
 }
 
 impl MonteCarloResult {
-    /// Standard error of the mean of state `s` at recorded time `r`: $\hat\sigma/\sqrt N$.
+    /// Standard error of the mean of state `s` at recorded time `r`: σ̂/√N, in the state's unit.
     pub fn standard_error(&self, r: usize, s: usize) -> f64 {
         self.stats.std(r, s) / (self.samples as f64).sqrt()
     }
@@ -202,11 +227,11 @@ impl Moments {
     }
 }
 
-/// The summation order shared by [`sums_scalar`] and its AVX2 twin: value $j$ of the first
-/// $16\lfloor n/16 \rfloor$ goes to accumulator $j \bmod 16$; the accumulators are combined as
-/// $t_i = (a_i + a_{i+4}) + (a_{i+8} + a_{i+12})$, then $(t_0 + t_2) + (t_1 + t_3)$; the last
-/// $n \bmod 16$ values are added in order. Returns $\sum x$ and $\sum (x - c)^2$ (`c` given)
-/// or, with `c = None`, only $\sum x$ (second value 0).
+/// The summation order shared by [`sums_scalar`] and its AVX2 twin: value j of the first
+/// `16 ⌊n/16⌋` goes to accumulator `j mod 16`; the accumulators are combined as
+/// `t_i = (a_i + a_{i+4}) + (a_{i+8} + a_{i+12})`, then `(t_0 + t_2) + (t_1 + t_3)`; the last
+/// `n mod 16` values are added in order. Returns `Σ (x − c)²` with `c` given, or `Σ x` with
+/// `c = None`.
 #[inline(always)]
 fn sums_scalar(xs: &[f64], c: Option<f64>) -> f64 {
     let mut a = [0.0f64; 16];
@@ -270,7 +295,7 @@ fn sums_avx2(xs: &[f64], c: Option<f64>) -> f64 {
     s
 }
 
-/// Mean and centred sum of squares $M_2 = \sum (x - \bar x)^2$ of each row of `lanes` values
+/// Mean and centred sum of squares `M₂ = Σ (x − x̄)²` of each row of `lanes` values
 /// of `x` (two passes), with `sums` one of the two summation kernels.
 #[inline(always)]
 fn record_rows(
@@ -316,8 +341,16 @@ fn qmc_seed(seed: u64, block: u64) -> u32 {
     (mix64(mix64(seed) ^ block) >> 32) as u32
 }
 
-/// The random stream of chunk `c`: `seed`, then `c` jumps of $2^{128}$ (what a run hands chunk
+/// The random stream of chunk `c`: `seed`, then `c` jumps of 2¹²⁸ (what a run hands chunk
 /// `c`; a run obtains them by successive [`Xoshiro256PlusPlus::jump`]s, which is cheaper).
+///
+/// ```
+/// use gpcsim::montecarlo::chunk_stream;
+/// let mut jumped = chunk_stream(7, 0);
+/// jumped.jump();
+/// jumped.jump();
+/// assert_eq!(chunk_stream(7, 2), jumped);
+/// ```
 pub fn chunk_stream(seed: u64, c: u64) -> Xoshiro256PlusPlus {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     if c > 0 {
@@ -337,7 +370,11 @@ impl MonteCarlo {
     pub const DEFAULT_CHUNK: usize = 128;
 
     /// `samples` (at least 2) pseudo-random samples from `seed`, in chunks of
-    /// [`MonteCarlo::DEFAULT_CHUNK`].
+    /// [`MonteCarlo::DEFAULT_CHUNK`], forward Euler, every step recorded.
+    ///
+    /// # Errors
+    ///
+    /// [`MonteCarloError::TooFewSamples`] if `samples < 2`.
     pub fn new(samples: u64, seed: u64) -> Result<Self, MonteCarloError> {
         if samples < 2 {
             return Err(MonteCarloError::TooFewSamples { samples });
@@ -359,11 +396,16 @@ impl MonteCarlo {
     pub fn settings(&self) -> &SolverSettings {
         &self.settings
     }
+    /// The same configuration drawing its inputs by `sampling`.
     pub fn with_sampling(mut self, sampling: Sampling) -> Self {
         self.sampling = sampling;
         self
     }
     /// Samples per chunk (at least 1); it defines the random streams, hence the result.
+    ///
+    /// # Errors
+    ///
+    /// [`MonteCarloError::ZeroChunk`] if `chunk` is 0.
     pub fn with_chunk(mut self, chunk: usize) -> Result<Self, MonteCarloError> {
         if chunk == 0 {
             return Err(MonteCarloError::ZeroChunk { chunk });
@@ -371,20 +413,33 @@ impl MonteCarlo {
         self.chunk = chunk;
         Ok(self)
     }
+    /// Number of samples N.
     pub fn samples(&self) -> u64 {
         self.samples
     }
+    /// The seed of the streams.
     pub fn seed(&self) -> u64 {
         self.seed
     }
+    /// How the inputs are drawn.
     pub fn sampling(&self) -> Sampling {
         self.sampling
     }
+    /// Samples per chunk.
     pub fn chunk(&self) -> usize {
         self.chunk
     }
 
-    /// Runs all samples of `problem`; `progress(done, total)` is called after every wave.
+    /// Runs all samples of `problem`; `progress(done, total)` is called (from the calling
+    /// thread) after every wave. See the module for an example.
+    ///
+    /// # Errors
+    ///
+    /// [`MonteCarloError::TooManyQmcDimensions`] for QMC over more than
+    /// [`QMC_MAX_DIMENSIONS`] inputs; [`MonteCarloError::InverseCdf`] if an inverse CDF fails
+    /// at a QMC point; [`MonteCarloError::Diverged`] if a sample's simulation becomes non-finite
+    /// (with the sample's index and input values in [`Run::Sample`]);
+    /// [`MonteCarloError::Simulate`] if the simulator refuses a batch.
     pub fn run(
         &self,
         problem: &Problem,
@@ -571,7 +626,7 @@ mod tests {
         SolverSettings::default().with_record_every(100).unwrap()
     }
 
-    /// dy/dt = -k y, y(0) = 1, on [0, 1] with Euler dt = 1e-3, recorded every 100 steps.
+    /// dy/dt = -k y, y(0) = 1, on `[0, 1]` with Euler dt = 1e-3, recorded every 100 steps.
     fn decay(k: Distribution) -> System {
         System {
             name: "decay".into(),
@@ -587,9 +642,9 @@ mod tests {
         }
     }
 
-    /// $E[(1 - k\,dt)^{p}]$ for $k \sim N(1, 0.1)$ by 600-point Gauss–Hermite: exact for
-    /// $p \le 1199$ (the means), and converged to rounding for the second moments ($p \le 2000$;
-    /// the integrand is close to $e^{-pk\,dt}$, entire).
+    /// `E[(1 − k dt)^p]` for k ~ N(1, 0.1) by 600-point Gauss–Hermite: exact for p ≤ 1199 (the
+    /// means), and converged to rounding for the second moments (p ≤ 2000; the integrand is
+    /// close to `e^(−p k dt)`, entire).
     fn euler_moment(p: i32) -> f64 {
         let rule = GaussRule::new(Family::Hermite, 600).unwrap();
         rule.integrate(|xi| (1.0 - (1.0 + 0.1 * xi) * 1e-3).powi(p))

@@ -1,6 +1,7 @@
 //! Small reference systems for tests, benchmarks and examples, each with what it checks: closed
-//! forms, a hand-written oracle of the truck ([`truck`]), systems shaped to exercise every kind
-//! of term. The term builders ([`term`], [`poly`], [`states`]) write systems compactly.
+//! forms, a hand-written oracle of the truck ([`truck`](mod@truck)), systems shaped to exercise
+//! every kind of term. The term builders ([`term`], [`poly`], [`states`]) write systems
+//! compactly.
 //!
 //! These are not the product's models (those are the model files of `gpcsim-model`): they are
 //! the independent truth the product is checked against.

@@ -1,29 +1,37 @@
 //! Intrusive stochastic Galerkin projection of a [`System`], with an offline phase (bases,
 //! sparse tensors, compiled terms: built once) and an allocation-free online phase.
 //!
-//! Every state is expanded as $x_e(t,\xi) \approx \sum_{i<M} x_{e,i}(t)\Phi_i(\xi)$ over the
-//! total-degree basis of degree $p$ of the inputs' own Askey families. Projecting the ODE onto
-//! each $\Phi_i$ gives the coefficient system
-//! $$ \dot x_{e,i} = \big\langle f_e(t, x(t,\xi), u(\xi))\, \Phi_i \big\rangle .$$
+//! Every state is expanded as `x_e(t, ξ) ≈ Σ_{i<M} x_{e,i}(t) Φ_i(ξ)` over the total-degree
+//! basis of degree p of the inputs' own Askey families. Projecting the ODE onto each `Φ_i` gives
+//! the coefficient system
 //!
-//! **Exactness.** A right-hand side is a sum of terms $c\,g(t)\,U(\xi)\,S(x)$ with $U$ a product of
-//! inputs and $S$ a product of states. Terms are grouped by equation and by $U$:
-//! $f_e = \sum_U U\,\big(\sum_S \kappa_{e,U,S}(t)\,S\big)$. Each input is affine in its standard
-//! variable, so $U$ is a polynomial of degree $\delta_U$, represented exactly. A product of states
-//! of degree-$p$ expansions is projected onto degree $q_U = p + \delta_U$ (not $p$) before it is
-//! multiplied by $U$: a component of degree $> p + \delta_U$ times $U$ has no component of
-//! degree $\le p$, so
-//! $$ \langle U\,S\,\Phi_i\rangle = \sum_{\gamma \in B_{q_U}} \langle U\,\Phi_\gamma\,\Phi_i\rangle\,
-//!    \langle S\,\Phi_\gamma\rangle \qquad (i < M) $$
-//! is exact: it is the fourth-order tensor $\langle\Phi_i\Phi_j\Phi_k\Phi_l\rangle$ factored through
-//! third-order ones. Only the rows $\gamma$ that the multiplier $A_U[i,\gamma] = \langle U\Phi_\gamma\Phi_i\rangle$
-//! touches are computed. Products of more than two states are chained the same way, each
-//! partial product projected onto the degree its remaining factors need.
+//! ```text
+//! ẋ_{e,i} = ⟨ f_e(t, x(t, ξ), u(ξ)) Φ_i ⟩ .
+//! ```
 //!
-//! **Non-polynomial terms** ($\exp$, division by an uncertain quantity, ...) are projected
-//! pseudo-spectrally at each evaluation on a tensor Gauss rule of $2p+1$ points per input (or
-//! $p+1$ where that rule would exceed [`Galerkin::PROJECTION_PREFERRED`] nodes): this is
+//! **Exactness.** A right-hand side is a sum of terms `c g(t) U(ξ) S(x)` with U a product of
+//! inputs and S a product of states. Terms are grouped by equation and by U:
+//! `f_e = Σ_U U (Σ_S κ_{e,U,S}(t) S)`. Each input is affine in its standard variable, so U is a
+//! polynomial of degree `δ_U`, represented exactly. A product of states of degree-p expansions
+//! is projected onto degree `q_U = p + δ_U` (not p) before it is multiplied by U: a component
+//! of degree `> p + δ_U` times U has no component of degree ≤ p, so
+//!
+//! ```text
+//! ⟨U S Φ_i⟩ = Σ_{γ ∈ B_{q_U}} ⟨U Φ_γ Φ_i⟩ ⟨S Φ_γ⟩        (i < M)
+//! ```
+//!
+//! is exact: it is the fourth-order tensor ⟨Φᵢ Φⱼ Φₖ Φₗ⟩ factored through third-order ones.
+//! Only the rows γ that the multiplier `A_U[i, γ] = ⟨U Φ_γ Φ_i⟩` touches are computed. Products
+//! of more than two states are chained the same way, each partial product projected onto the
+//! degree its remaining factors need.
+//!
+//! **Non-polynomial terms** (exp, division by an uncertain quantity, ...) are projected
+//! pseudo-spectrally at each evaluation on a tensor Gauss rule of 2p + 1 points per input (or
+//! p + 1 where that rule would exceed [`Galerkin::PROJECTION_PREFERRED`] nodes): this is
 //! approximate (aliasing and truncation), unlike everything above.
+//!
+//! The [crate-level example](crate) shows the offline/online use; [`Galerkin::run`] is the
+//! whole simulation in one call.
 //!
 //! ## Reference
 //! R. G. Ghanem, P. D. Spanos, *Stochastic Finite Elements: A Spectral Approach*, 1991;
@@ -112,7 +120,7 @@ impl FlopCounter for u64 {
     }
 }
 
-/// Sizes reported after the offline phase.
+/// One tensor built in the offline phase, as reported after it.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct TensorReport {
     /// What the tensor is, e.g. `<Phi_i Phi_j Phi_k>, i<=5, j,k<=4 (state products)`.
@@ -121,7 +129,9 @@ pub struct TensorReport {
     pub nonzeros: usize,
 }
 
-/// The offline phase: everything needed to step the coefficient ODE.
+/// The offline phase: everything needed to step the coefficient ODE. Build with
+/// [`Galerkin::new`]; the coefficient state is `states × M` values, state `e`'s coefficients at
+/// `x[e*M..(e+1)*M]`.
 #[derive(Debug, Clone)]
 pub struct Galerkin {
     system: System,
@@ -142,7 +152,7 @@ pub struct Galerkin {
     offline_seconds: f64,
 }
 
-/// Preallocated buffers for the online phase.
+/// Preallocated buffers for the online phase, from [`Galerkin::workspace`]; one per thread.
 #[derive(Debug, Clone)]
 pub struct Workspace {
     stages: Stages<f64>,
@@ -161,12 +171,13 @@ struct Evaluation {
 }
 
 impl Galerkin {
-    /// Refuse non-polynomial projection rules larger than this many nodes.
+    /// Refuse non-polynomial projection rules larger than this many nodes
+    /// ([`GalerkinError::ProjectionRuleTooLarge`]).
     pub const PROJECTION_LIMIT: usize = 200_000;
-    /// Use the finer 2p+1-point projection rule while it has at most this many nodes.
+    /// Use the finer (2p + 1)-point projection rule while it has at most this many nodes.
     pub const PROJECTION_PREFERRED: usize = 10_000;
-    /// Refuse any offline tensor estimated above this size
-    /// before it is built (building takes about twice that for a moment).
+    /// Refuse any offline tensor estimated above this many bytes (2 GiB) before it is built
+    /// (building takes about twice that for a moment).
     pub const TENSOR_BYTE_LIMIT: u64 = 2 << 30;
 
     /// The problem's system.
@@ -205,7 +216,7 @@ impl Galerkin {
     pub fn tensors(&self) -> &[TensorReport] {
         &self.tensors
     }
-    /// Wall time of the offline phase.
+    /// Wall time of the offline phase, in seconds.
     pub fn offline_seconds(&self) -> f64 {
         self.offline_seconds
     }
@@ -260,13 +271,20 @@ impl Galerkin {
             .flops_per_step(self.flops_per_rhs(), self.state_len() as u64)
     }
 
-    /// `dx = F(t, x)`, the coefficient system's right-hand side (allocation-free).
+    /// `dx = F(t, x)`, the coefficient system's right-hand side at time `t` and step index
+    /// `step` (allocation-free); `x` and `dx` hold `states × M` values.
     pub fn rhs(&self, t: f64, step: usize, x: &[f64], ws: &mut Workspace, dx: &mut [f64]) {
         self.rhs_counted(t, step, x, &mut ws.eval, dx, &mut ());
     }
 
-    /// Advances `x` (states × M) by one step from step index `k`; an error if a coefficient
-    /// became non-finite.
+    /// Advances `x` (states × M) by one step from step index `k` (time `t_k`), allocation-free.
+    ///
+    /// # Errors
+    ///
+    /// [`GalerkinError::Diverged`] if a coefficient became non-finite (`x` then holds the
+    /// non-finite step).
+    ///
+    /// `x` must hold `states × M` values; [`Galerkin::predict`] checks that.
     pub fn step(&self, k: usize, x: &mut [f64], ws: &mut Workspace) -> Result<(), GalerkinError> {
         let grid = &self.system.grid;
         let Workspace { stages, eval } = ws;
@@ -301,7 +319,13 @@ impl Galerkin {
 
     /// The online phase: from coefficients `x` at step `start`, advance `horizon` steps in place,
     /// writing the coefficients after each step into `trajectory` (horizon × states × M) when
-    /// given. Allocates nothing.
+    /// given. Allocates nothing. See the [crate-level example](crate).
+    ///
+    /// # Errors
+    ///
+    /// [`GalerkinError::BufferLength`] if `x` or `trajectory` has the wrong length;
+    /// [`GalerkinError::HorizonPastEnd`] if `start + horizon` is past the grid's last step;
+    /// [`GalerkinError::Diverged`] if a coefficient becomes non-finite.
     pub fn predict(
         &self,
         start: usize,
@@ -344,7 +368,9 @@ impl Galerkin {
         Ok(())
     }
 
-    /// Sets `x` to a deterministic state (mean only) — e.g. a measured state without uncertainty.
+    /// Sets `x` to a deterministic state (mean only) — e.g. a measured state without
+    /// uncertainty: coefficient 0 of state `s` is `values[s]`, every other coefficient 0.
+    /// `x` must hold `states × M` values.
     pub fn set_deterministic(&self, values: &[f64], x: &mut [f64]) {
         x.fill(0.0);
         for (s, v) in values.iter().enumerate().take(self.states) {
@@ -353,6 +379,23 @@ impl Galerkin {
     }
 
     /// The whole simulation from the initial values, recording the steps the settings record.
+    ///
+    /// # Errors
+    ///
+    /// [`GalerkinError::Diverged`] if a coefficient is or becomes non-finite.
+    ///
+    /// ```
+    /// use gpcsim::{galerkin::Galerkin, integrate::SolverSettings, test_models};
+    /// // dy/dt = −k y, y(0) = 1, k ~ U(0, 1): y is a polynomial in k at every step.
+    /// let problem = test_models::decay_uniform();
+    /// let settings = SolverSettings::default().with_record_every(500).unwrap();
+    /// let gpc = Galerkin::new(&problem, 4, settings).unwrap();
+    /// assert!(gpc.is_exact());
+    /// let run = gpc.run().unwrap();
+    /// assert_eq!(run.trajectory.len(), 3); // t = 0, 0.5, 1
+    /// let mean = run.trajectory.mean(2, 0);
+    /// assert!((mean - (1.0 - (-1.0f64).exp())).abs() < 1e-3, "{mean}");
+    /// ```
     pub fn run(&self) -> Result<GalerkinRun, GalerkinError> {
         let grid = self.system.grid;
         let steps = grid.steps();
@@ -385,6 +428,6 @@ impl Galerkin {
 pub struct GalerkinRun {
     /// The coefficients of every state at every recorded step.
     pub trajectory: PceTrajectory,
-    /// Wall time of the time loop.
+    /// Wall time of the time loop, in seconds.
     pub online_seconds: f64,
 }

@@ -73,7 +73,17 @@ pub(super) struct Projection {
 }
 
 impl Galerkin {
-    /// The offline phase for degree `degree`, integrating with `settings`.
+    /// The offline phase for degree `degree`, integrating with `settings`: the bases, the exact
+    /// PCEs of the input monomials, the sparse tensors (only the rows the online phase reads)
+    /// and, for non-polynomial terms, the projection rule.
+    ///
+    /// # Errors
+    ///
+    /// [`GalerkinError::NoInputs`] if the problem has no uncertain inputs;
+    /// [`GalerkinError::Basis`] if a basis cannot be built; [`GalerkinError::Tensor`] if a
+    /// tensor cannot be built or would exceed [`Galerkin::TENSOR_BYTE_LIMIT`];
+    /// [`GalerkinError::ProjectionRuleTooLarge`] if the projection rule would exceed
+    /// [`Galerkin::PROJECTION_LIMIT`]; [`GalerkinError::Quadrature`] if it cannot be built.
     pub fn new(
         problem: &Problem,
         degree: usize,
@@ -131,6 +141,7 @@ impl Galerkin {
 
         // Rows each state monomial must provide: union over the groups that use it.
         let mut needed: BTreeMap<Monomial, (usize, BTreeSet<u32>)> = BTreeMap::new();
+        #[allow(clippy::type_complexity)]
         let mut multipliers: BTreeMap<(usize, Monomial), (Option<SparseRows<u32>>, usize)> =
             BTreeMap::new();
         for ((e, u), members) in &grouped {
@@ -426,7 +437,7 @@ impl Galerkin {
 
 }
 
-/// Exact PCE of an input monomial $\prod_j u_j^{a_j}$ over the basis of its degree.
+/// Exact PCE of an input monomial `Π_j u_j^(a_j)` over the basis of its degree.
 fn input_monomial_pce(
     system: &System,
     families: &[Family],
@@ -454,7 +465,7 @@ fn input_monomial_pce(
     Ok((degree, coefficients))
 }
 
-/// $A[i,\gamma] = \sum_j w_j \langle \Phi_i \Phi_j \Phi_\gamma\rangle$, rows over $B_p$, columns over $B_q$.
+/// `A[i, γ] = Σ_j w_j ⟨Φ_i Φ_j Φ_γ⟩`, rows over `B_p`, columns over `B_q`.
 fn multiplier_matrix(
     families: &[Family],
     bp: &Basis,

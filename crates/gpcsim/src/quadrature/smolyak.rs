@@ -24,13 +24,20 @@ use super::{GaussRule, QuadratureError, TensorRule};
 use crate::family::Family;
 use std::collections::HashMap;
 
-/// $\binom{n}{k}$ in floating point (small arguments: exact).
+/// The binomial coefficient `C(n, k)` in floating point (small arguments: exact).
 fn binomial(n: usize, k: usize) -> f64 {
     (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
 }
 
-/// Upper bound on the Smolyak grid's nodes (before merging): $\sum_l \prod_i l_i$ over the
-/// combination's multi-indices, by a convolution over dimensions (no enumeration).
+/// Upper bound on the Smolyak grid's nodes (before merging): `Σ_l Π_i l_i` over the
+/// combination's multi-indices, by a convolution over dimensions (no enumeration); saturates at
+/// `u128::MAX`, and is 0 for no dimensions.
+///
+/// ```
+/// use gpcsim::quadrature::smolyak::smolyak_size_bound;
+/// assert_eq!(smolyak_size_bound(1, 3), 4); // the 4-point rule
+/// assert_eq!(smolyak_size_bound(6, 2), 91);
+/// ```
 pub fn smolyak_size_bound(dims: usize, level: usize) -> u128 {
     if dims == 0 {
         return 0;
@@ -58,7 +65,27 @@ pub fn smolyak_size_bound(dims: usize, level: usize) -> u128 {
 }
 
 /// The Smolyak rule of grid level `level` over `families` (see the module); refuses grids whose
-/// bound exceeds `limit` before building anything.
+/// bound exceeds `limit` before building anything. With no families it is the single node of
+/// the empty product, weight 1.
+///
+/// # Errors
+///
+/// [`QuadratureError::TooLarge`] if [`smolyak_size_bound`] exceeds `limit`; those of
+/// [`GaussRule::new`].
+///
+/// ```
+/// use gpcsim::family::Family;
+/// use gpcsim::quadrature::smolyak::{smolyak_rule, smolyak_size_bound};
+/// let rule = smolyak_rule(&[Family::Hermite; 3], 2, 1_000).unwrap();
+/// assert!(rule.len() as u128 <= smolyak_size_bound(3, 2));
+/// // Exact for total degree ≤ 2·2 + 1 = 5: E[ξ₀² ξ₁²] = 1, E[ξ₂⁴] = 3 for N(0, 1).
+/// let e = |f: fn(&[f64]) -> f64| -> f64 {
+///     (0..rule.len()).map(|q| rule.weights[q] * f(rule.node(q))).sum()
+/// };
+/// assert!((e(|_| 1.0) - 1.0).abs() < 1e-13);
+/// assert!((e(|x| x[0] * x[0] * x[1] * x[1]) - 1.0).abs() < 1e-12);
+/// assert!((e(|x| x[2].powi(4)) - 3.0).abs() < 1e-12);
+/// ```
 pub fn smolyak_rule(
     families: &[Family],
     level: usize,

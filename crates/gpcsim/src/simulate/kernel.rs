@@ -199,7 +199,7 @@ fn scaled_n<T: Real, const N: usize>(
     }
 }
 
-/// The polynomial part of $f(t, x)$ of every lane into `out`, then the non-polynomial terms.
+/// The polynomial part of `f(t, x)` of every lane into `out`, then the non-polynomial terms.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn rhs<T: Real>(

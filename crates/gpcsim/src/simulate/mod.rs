@@ -2,27 +2,33 @@
 //! vectors ("lanes") at once. Monte Carlo and collocation both run their samples/nodes through it.
 //!
 //! ## Layout
-//! A batch of $L$ lanes is stored *structure of arrays*: state $s$ of lane $l$ is at
-//! `x[s*L + l]`, input $j$ of lane $l$ at `inputs[j*L + l]`. Every inner loop is a plain loop over
-//! the $L$ lanes of a few slices, which LLVM vectorises.
+//! A batch of L lanes is stored *structure of arrays*: state s of lane l is at
+//! `x[s*L + l]`, input j of lane l at `inputs[j*L + l]`. Every inner loop is a plain loop over
+//! the L lanes of a few slices, which LLVM vectorises.
 //!
 //! ## Compiled right-hand side
-//! [`BatchPlan::new`] groups the polynomial terms $c\,g(t)\,u^a x^b$ of each rate by their input
-//! monomial $U_u = u^a$:
-//! $$ f_e(t, x, u) = \sum_{u} U_u \Big( \sum_{s} \kappa_{e,u,s}(t)\, S_s(x) \Big) + \sum h_e(t, u, x),
-//! \qquad \kappa_{e,u,s}(t) = \sum_{\text{terms}} c\, g(t, k), $$
-//! where $S_s$ are the distinct state monomials of the whole system. So per evaluation:
+//! [`BatchPlan::new`] groups the polynomial terms `c g(t) uᵃ xᵇ` of each rate by their input
+//! monomial `U_u = uᵃ` (the one grouping of [`crate::system::grouping`]):
 //!
-//! * each distinct state monomial of degree $\ge 2$ costs one multiply per lane: it is the
+//! ```text
+//! f_e(t, x, u) = Σ_u U_u · ( Σ_s κ_{e,u,s}(t) · S_s(x) )  +  Σ h_e(t, u, x)
+//!
+//! κ_{e,u,s}(t) = Σ_terms c · g(t, k)
+//! ```
+//!
+//! where `S_s` are the distinct state monomials of the whole system. So per evaluation:
+//!
+//! * each distinct state monomial of degree ≥ 2 costs one multiply per lane: it is the
 //!   product of a lower-degree monomial (itself in the table, shared by all equations) and one
 //!   state; degree-1 monomials are the states; the constant monomial is a row of ones;
-//! * each $\kappa$ is a scalar, evaluated once per stage for all lanes;
-//! * the input monomials $U_u$ are fixed over time and computed once per batch; so is the
-//!   weight $W = \kappa U_u$ of every single-term input group whose $\kappa$ does not depend on
+//! * each κ is a scalar, evaluated once per stage for all lanes;
+//! * the input monomials `U_u` are fixed over time and computed once per batch; so is the
+//!   weight `W = κ U_u` of every single-term input group whose κ does not depend on
 //!   time (the common case: a coefficient times a parameter product times a state monomial),
 //!   which then costs one multiply and one add per lane;
-//! * terms without inputs are summed straight into the rate, skipping the $U$ multiply;
-//! * non-polynomial terms $h$ are evaluated lane by lane through [`NonPolynomialTerm::eval`].
+//! * terms without inputs are summed straight into the rate, skipping the U multiply;
+//! * non-polynomial terms h are evaluated lane by lane through
+//!   [`NonPolynomialTerm::eval`](crate::system::NonPolynomialTerm::eval).
 //!
 //! The sums are compiled into *passes*, each one loop over the lanes that fuses up to
 //! [`FUSE`] terms (`r[l] = r[l] + κ₀S₀[l] + κ₁S₁[l] + …`, `r[l] + W₀[l]S₀[l] + …`, or
@@ -41,7 +47,7 @@
 //! [`BatchPlan::flops_per_sample_step`] counts by construction the floating-point adds and
 //! multiplies the kernel executes per lane in one time step (a unit test counts them by
 //! executing the kernel with an instrumented number type). It excludes the per-stage scalar work
-//! ($\kappa$, time functions: amortised over the lanes), the once-per-batch input monomials and
+//! (κ, time functions: amortised over the lanes), the once-per-batch input monomials and
 //! weights, the insides of non-polynomial functions (each costs one add) and the divergence check.
 //!
 //! ## Reproducibility
@@ -49,6 +55,35 @@
 //! whatever the batch size, lane position or instruction set (an AVX2 build of the kernel is
 //! picked at run time where available; Rust never contracts `a*b + c` into an FMA), so a sample's
 //! trajectory is bit-identical however the samples are batched.
+//!
+//! ```
+//! use gpcsim::integrate::SolverSettings;
+//! use gpcsim::simulate::{BatchPlan, BatchSimulator, simulate_one};
+//! use gpcsim::test_models;
+//!
+//! // dy/dt = −k y, y(0) = 1, for k = 0.25, 0.5, 0.75 in one batch of 3 lanes.
+//! let problem = test_models::decay_uniform();
+//! let settings = SolverSettings::default();
+//! let plan = BatchPlan::new(&problem, settings);
+//! let mut simulator = BatchSimulator::new(&plan, 8);
+//! let inputs = [0.25, 0.5, 0.75]; // inputs[j*lanes + l]: one input
+//! let mut last = Vec::new();
+//! simulator
+//!     .run(&plan, &inputs, 3, &mut |k, _, x| {
+//!         if k == plan.grid().steps() {
+//!             last = x.to_vec(); // states[s*lanes + l]
+//!         }
+//!     })
+//!     .unwrap();
+//! for (l, &k) in inputs.iter().enumerate() {
+//!     let exact_euler = (1.0 - k * 1e-3f64).powi(1000);
+//!     assert!((last[l] - exact_euler).abs() < 1e-12);
+//!     // The scalar reference gives the same states.
+//!     let reference = simulate_one(&problem, &settings, &[k]).unwrap();
+//!     assert!((reference.last().unwrap()[0] - last[l]).abs() < 1e-13);
+//! }
+//! assert_eq!(plan.flops_per_sample_step(), 3); // k·y, then y + h·(−k y)
+//! ```
 //!
 //! ## Reference
 //! E. Hairer, S. P. Nørsett, G. Wanner, *Solving Ordinary Differential Equations I*, 2nd ed.,
@@ -115,13 +150,22 @@ impl BatchSimulator {
         }
     }
 
+    /// The most lanes a batch may have.
     pub fn capacity(&self) -> usize {
         self.capacity
     }
 
     /// Integrates `lanes` lanes with inputs `inputs[j*lanes + l]`, calling
-    /// `observer(k, t_k, states)` at every recorded step (including $k = 0$ and the last) with
-    /// `states[s*lanes + l]`. Allocation-free.
+    /// `observer(k, t_k, states)` at every recorded step (including k = 0 and the last) with
+    /// `states[s*lanes + l]`. Allocation-free. See the module for an example.
+    ///
+    /// # Errors
+    ///
+    /// [`SimulateError::PlanMismatch`] if the simulator was built for another plan;
+    /// [`SimulateError::LaneCount`] unless `1 ≤ lanes ≤ capacity`;
+    /// [`SimulateError::InputCount`] unless `inputs` holds `inputs × lanes` values;
+    /// [`SimulateError::Diverged`] (with [`Run::Lane`]) as soon as a state of a lane is NaN or
+    /// infinite (checked after every step).
     pub fn run(
         &mut self,
         plan: &BatchPlan,
@@ -174,6 +218,11 @@ impl BatchSimulator {
 /// Reference simulation of one input vector with [`Expression::eval`](crate::system::Expression::eval)
 /// only: the states at every recorded step, `out[r][s]`. Same stepper and divergence rule as
 /// [`BatchSimulator::run`].
+///
+/// # Errors
+///
+/// [`SimulateError::InputCount`] unless there is one value per input;
+/// [`SimulateError::Diverged`] (with [`Run::Lane`] 0) if a state becomes non-finite.
 pub fn simulate_one(
     problem: &Problem,
     settings: &SolverSettings,

@@ -117,7 +117,7 @@ pub struct BatchPlan {
     /// Sum of the constant coefficients of each kappa.
     pub(super) kappa_const: Vec<f64>,
     pub(super) kappa_timed: Vec<TimedCoefficient>,
-    /// `(kappa, input monomial)` of each per-batch weight row $W = \kappa U$.
+    /// `(kappa, input monomial)` of each per-batch weight row `W = κ U`.
     pub(super) weights: Vec<(usize, usize)>,
     pub(super) used_time_functions: Vec<usize>,
     /// The polynomial part of the right-hand side, pass by pass.
@@ -138,7 +138,6 @@ fn parent_of(m: &Monomial) -> Monomial {
 /// Terms of one equation sharing an input monomial (`None`: no inputs): `(kappa, row)`.
 type Group = (Option<usize>, Vec<(usize, Row)>);
 
-/// Appends the passes of one equation's groups (the no-input group first).
 /// Pending fused single-term input groups (one kind at a time, to keep the order).
 #[derive(Default)]
 struct Pending {
@@ -348,15 +347,19 @@ impl BatchPlan {
         }
     }
 
+    /// Number of states.
     pub fn states(&self) -> usize {
         self.state_names.len()
     }
+    /// Number of uncertain inputs (values per lane in a batch's input buffer).
     pub fn inputs(&self) -> usize {
         self.inputs
     }
+    /// The states' names, in order.
     pub fn state_names(&self) -> &[String] {
         &self.state_names
     }
+    /// The problem's time grid.
     pub fn grid(&self) -> &TimeGrid {
         &self.grid
     }
@@ -368,7 +371,7 @@ impl BatchPlan {
     pub fn recorded_len(&self) -> usize {
         self.settings.recorded_len(self.grid.steps())
     }
-    /// Distinct state monomials of degree $\ge 2$ computed per evaluation (intermediates included).
+    /// Distinct state monomials of degree ≥ 2 computed per evaluation (intermediates included).
     pub fn state_monomials(&self) -> usize {
         self.monomials
     }

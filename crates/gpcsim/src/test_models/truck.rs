@@ -2,17 +2,38 @@
 //! `models/truck-launch.toml` (the one truck that `gpcsim launch` runs; the model is described
 //! in `docs/launch-model.md`), for tests and benchmarks. A four-state reduced-order model of a
 //! pickup truck's propulsion system during a launch in first gear and the torque phase of the
-//! 1-2 upshift, with four Gaussian uncertain inputs $(c, d, u_1, \lambda_C)$.
+//! 1-2 upshift, with four Gaussian uncertain inputs (c, d, u₁, `λ_C`).
 //!
-//! $$\begin{aligned}
-//! \dot\omega_e &= k_{11}\tau_e + k_{12}\omega_e^2 + k_{13}\omega_e\omega_s + k_{14}\omega_s^2,\\
-//! \dot\omega_s &= k_{21}\omega_e^2 + k_{22}\omega_e\omega_s + k_{23}\omega_s^2 + k_{24}\tau_C + k_{25}\tau_s,\\
-//! \dot\omega_r &= k_{31}\tau_s + k_{32}\omega_r^2 + k_{33},\\
-//! \dot\tau_s &= c(\omega_s - \omega_r) + d(\dot\omega_s - \dot\omega_r),
-//! \end{aligned}$$
-//! with $\tau_e = u_1 t + u_2$ and $\tau_C = r_C(t - t_\text{shift}) + \lambda_C$ from step
-//! $k_\text{shift} = \operatorname{round}(t_\text{shift}/\Delta t)$ on, 0 before. The lumped
-//! coefficients $k_{ij}$ follow from the physical parameters as the spec derives them.
+//! ```text
+//! ω̇_e = k11 τ_e + k12 ω_e² + k13 ω_e ω_s + k14 ω_s²
+//! ω̇_s = k21 ω_e² + k22 ω_e ω_s + k23 ω_s² + k24 τ_C + k25 τ_s
+//! ω̇_r = k31 τ_s + k32 ω_r² + k33
+//! τ̇_s = c (ω_s − ω_r) + d (ω̇_s − ω̇_r)
+//! ```
+//!
+//! with `τ_e = u₁ t + u₂` and `τ_C = r_C (t − t_shift) + λ_C` from step
+//! `k_shift = round(t_shift / Δt)` on, 0 before. The lumped coefficients `k_ij` follow from the
+//! physical parameters as the spec derives them ([`TruckParams::coefficients`]).
+//!
+//! States in rad/s (`ω_e` engine, `ω_s` axle shaft, `ω_r` drive wheel) and N·m (`τ_s` axle
+//! shaft torque); every parameter in SI units.
+//!
+//! ```
+//! use gpcsim::test_models::truck::{STATES, TruckParams};
+//!
+//! let params = TruckParams::default();
+//! let system = params.system().unwrap();
+//! assert_eq!(system.state_names(), STATES);
+//! assert_eq!(system.grid.steps(), 2400);
+//! assert_eq!(params.shift_step(), 2000);
+//! // The compiled rates equal the spec's right-hand side written out by hand.
+//! let (u, x) = ([20_000.0, 150.0, 120.0, 0.0], [80.0, 10.0, 9.0, 300.0]);
+//! let by_hand = params.rhs(1.0, 1000, &u, &x);
+//! for (rate, want) in system.rates.iter().zip(by_hand) {
+//!     let got = rate.eval(&system.time_functions, 1.0, 1000, &u, &x);
+//!     assert!((got - want).abs() <= 1e-12 * want.abs().max(1.0));
+//! }
+//! ```
 //!
 //! ## Reference
 //! The spec follows the structure of a stochastic Galerkin study of a truck launch with a torque
@@ -34,7 +55,9 @@ pub const INPUTS: [&str; 4] = ["c", "d", "u1", "lambda_c"];
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GaussianInput {
+    /// Mean, in the input's unit.
     pub mean: f64,
+    /// Standard deviation (finite, positive), in the input's unit.
     pub std: f64,
 }
 
@@ -43,38 +66,71 @@ pub struct GaussianInput {
 #[serde(deny_unknown_fields, default)]
 #[allow(non_snake_case)]
 pub struct TruckParams {
+    /// Engine plus impeller inertia `I_e`, kg·m².
     pub I_e: f64,
+    /// Turbine plus transmission input inertia `I_t`, kg·m² (reflected to the axle through
+    /// G = `R_1 R_fd`).
     pub I_t: f64,
+    /// Output-side inertia at the axle `I_out` (propshaft and differential), kg·m².
     pub I_out: f64,
+    /// First gear ratio `R_1`.
     pub R_1: f64,
+    /// Second gear ratio `R_2`.
     pub R_2: f64,
+    /// Final drive ratio `R_fd`.
     pub R_fd: f64,
+    /// Converter impeller coefficient of `ω_e²` in `τ_im = a0 ω_e² + a1 ω_e ω_t + a2 ω_t²`
+    /// (Kotwicki), N·m·s².
     pub a0: f64,
+    /// Converter impeller coefficient of `ω_e ω_t`, N·m·s².
     pub a1: f64,
+    /// Converter impeller coefficient of `ω_t²`, N·m·s².
     pub a2: f64,
+    /// Converter turbine coefficient of `ω_e²` in `τ_t = b0 ω_e² + b1 ω_e ω_t + b2 ω_t²`, N·m·s².
     pub b0: f64,
+    /// Converter turbine coefficient of `ω_e ω_t`, N·m·s².
     pub b1: f64,
+    /// Converter turbine coefficient of `ω_t²`, N·m·s².
     pub b2: f64,
+    /// Vehicle mass m, kg.
     pub m: f64,
+    /// Loaded tire radius `r_t`, m.
     pub r_t: f64,
+    /// Inertia of the four wheels `I_w`, kg·m².
     pub I_w: f64,
+    /// Air density ρ, kg/m³.
     pub rho: f64,
+    /// Drag coefficient `C_d` (dimensionless).
     pub C_d: f64,
+    /// Frontal area `A_f`, m².
     pub A_f: f64,
+    /// Rolling resistance coefficient μ (dimensionless).
     pub mu: f64,
+    /// Gravitational acceleration g, m/s².
     pub g: f64,
+    /// Road grade θ, rad.
     pub theta: f64,
+    /// Engine torque reduction ratio `α_e` (dimensionless; 0 for no reduction).
     pub alpha_e: f64,
+    /// Initial engine torque demand u₂ in `τ_e = u₁ t + u₂`, N·m.
     pub u2: f64,
+    /// Start of the shift, when clutch C begins to ramp, s.
     pub t_shift: f64,
+    /// Clutch C capacity ramp rate `r_C`, N·m/s.
     pub r_C: f64,
+    /// End of the simulation, s.
     pub t_end: f64,
+    /// Time step Δt, s; must divide `t_end` into whole steps.
     pub dt: f64,
-    /// Initial engine speed (idle).
+    /// Initial engine speed `ω_e(0)` (idle), rad/s.
     pub omega_e0: f64,
+    /// Lumped shaft stiffness c (uncertain), N·m/rad.
     pub c: GaussianInput,
+    /// Lumped shaft damping d (uncertain), N·m·s/rad.
     pub d: GaussianInput,
+    /// Engine torque ramp rate u₁ in `τ_e` (uncertain), N·m/s.
     pub u1: GaussianInput,
+    /// Clutch C capacity offset `λ_C` (uncertain), N·m.
     pub lambda_c: GaussianInput,
 }
 
@@ -131,39 +187,76 @@ impl Default for TruckParams {
 
 /// Why truck parameters were refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum TruckError {
+    /// A parameter is NaN or infinite.
     #[error("parameter {name} = {value} is not a finite number")]
-    NotFinite { name: &'static str, value: f64 },
+    NotFinite {
+        /// The parameter's name, as the field of [`TruckParams`].
+        name: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A parameter that must be positive (`I_e`, `I_t`, `I_out`, `R_fd`, `m`, `r_t`, `t_end`,
+    /// `dt`) is not.
     #[error("parameter {name} = {value} must be > 0")]
-    NotPositive { name: &'static str, value: f64 },
+    NotPositive {
+        /// The parameter's name, as the field of [`TruckParams`].
+        name: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// An uncertain input's mean and standard deviation do not make a normal distribution.
     #[error("uncertain input {name}: {source}")]
     Input {
+        /// The input's name (one of [`INPUTS`]).
         name: &'static str,
+        /// Why the distribution was refused.
         source: DistributionError,
     },
+    /// `t_end` and `dt` do not make a time grid.
     #[error(transparent)]
     Grid(#[from] TimeGridError),
 }
 
-/// The lumped coefficients $k_{ij}$ of the spec.
+/// The lumped coefficients `k_ij` of the spec (equation i, term j), with G = `R_1 R_fd`,
+/// `I_eq = I_t G² + I_out` and `I_v = m r_t² + I_w`.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Coefficients {
+    /// `(1 − α_e) / I_e`, of `τ_e` in `ω̇_e`.
     pub k11: f64,
+    /// `−a0 / I_e`, of `ω_e²` in `ω̇_e`.
     pub k12: f64,
+    /// `−a1 G / I_e`, of `ω_e ω_s` in `ω̇_e`.
     pub k13: f64,
+    /// `−a2 G² / I_e`, of `ω_s²` in `ω̇_e`.
     pub k14: f64,
+    /// `G b0 / I_eq`, of `ω_e²` in `ω̇_s`.
     pub k21: f64,
+    /// `G² b1 / I_eq`, of `ω_e ω_s` in `ω̇_s`.
     pub k22: f64,
+    /// `G³ b2 / I_eq`, of `ω_s²` in `ω̇_s`.
     pub k23: f64,
+    /// `−(R_1 − R_2) R_fd / I_eq`, of `τ_C` in `ω̇_s`.
     pub k24: f64,
+    /// `−1 / I_eq`, of `τ_s` in `ω̇_s`.
     pub k25: f64,
+    /// `1 / I_v`, of `τ_s` in `ω̇_r`.
     pub k31: f64,
+    /// `−½ ρ C_d A_f r_t³ / I_v`, of `ω_r²` in `ω̇_r` (aerodynamic drag).
     pub k32: f64,
+    /// `−m g r_t (sin θ + μ cos θ) / I_v`, the constant of `ω̇_r` (grade and rolling resistance).
     pub k33: f64,
 }
 
 impl TruckParams {
     /// Checks every number: finite, and positive where the physics requires it.
+    ///
+    /// # Errors
+    ///
+    /// [`TruckError::NotFinite`], [`TruckError::NotPositive`], [`TruckError::Input`] for an
+    /// invalid uncertain input, [`TruckError::Grid`] unless `dt` divides `t_end` into whole
+    /// steps.
     pub fn validate(&self) -> Result<(), TruckError> {
         let all = [
             ("I_e", self.I_e),
@@ -231,12 +324,12 @@ impl TruckParams {
         ]
     }
 
-    /// The step index from which clutch C's ramp is on: round(t_shift / dt).
+    /// The step index from which clutch C's ramp is on: `round(t_shift / dt)`.
     pub fn shift_step(&self) -> usize {
         (self.t_shift / self.dt).round().max(0.0) as usize
     }
 
-    /// The spec's lumped coefficients.
+    /// The spec's lumped coefficients, from the physical parameters.
     pub fn coefficients(&self) -> Coefficients {
         let g_ratio = self.R_1 * self.R_fd;
         let i_eq = self.I_t * g_ratio * g_ratio + self.I_out;
@@ -258,7 +351,12 @@ impl TruckParams {
         }
     }
 
-    /// The system on the truck's grid.
+    /// The system on the truck's grid: states [`STATES`] (units [`UNITS`]), inputs
+    /// [`INPUTS`], every term polynomial.
+    ///
+    /// # Errors
+    ///
+    /// Those of [`TruckParams::validate`].
     pub fn system(&self) -> Result<System, TruckError> {
         self.validate()?;
         let k = self.coefficients();
@@ -375,7 +473,9 @@ impl TruckParams {
         Ok(system)
     }
 
-    /// The spec's right-hand side written out by hand, for cross-checks and benchmarks.
+    /// The spec's right-hand side written out by hand, for cross-checks and benchmarks:
+    /// `inputs` are (c, d, u₁, `λ_C`), `x` the states in the order of [`STATES`], `step` the step
+    /// index k that switches the clutch.
     pub fn rhs(&self, t: f64, step: usize, inputs: &[f64; 4], x: &[f64; 4]) -> [f64; 4] {
         let k = self.coefficients();
         let [c, d, u1, lam] = *inputs;
@@ -395,9 +495,12 @@ impl TruckParams {
 }
 
 /// The truck's Galerkin right-hand side written out by hand: the four equations of the spec with
-/// the products of states projected onto degree $p+1$ by one third-order tensor, and the
+/// the products of states projected onto degree p + 1 by one third-order tensor, and the
 /// multiplications by the Gaussian inputs done with the Hermite recurrence
-/// $\xi\,\varphi_n = \sqrt{n+1}\,\varphi_{n+1} + \sqrt{n}\,\varphi_{n-1}$.
+///
+/// ```text
+/// ξ φₙ = √(n+1) φₙ₊₁ + √n φₙ₋₁
+/// ```
 ///
 /// An independent second implementation: the compiled [`crate::galerkin::Galerkin`] must agree
 /// with it to rounding, and the benchmark compares their speed.
@@ -407,12 +510,12 @@ pub struct HandGalerkin {
     k: Coefficients,
     m: usize,
     m_ext: usize,
-    /// Products over $B_{p+1}$ rows: (j, k, value) by row.
+    /// Products over `B_{p+1}` rows: (j, k, value) by row.
     row_start: Vec<u32>,
     jk: Vec<(u16, u16)>,
     values: Vec<f64>,
-    /// For each row i of $B_p$ and input dimension d: index of $i + e_d$ in $B_{p+1}$ and of
-    /// $i - e_d$ in $B_p$ (`u32::MAX` if absent), with $\sqrt{i_d+1}$ and $\sqrt{i_d}$.
+    /// For each row i of `B_p` and input dimension d: index of `i + e_d` in `B_{p+1}` and of
+    /// `i − e_d` in `B_p` (`u32::MAX` if absent), with `√(i_d + 1)` and `√i_d`.
     up: Vec<[(u32, f64); 4]>,
     down: Vec<[(u32, f64); 4]>,
     products: [Vec<f64>; 4],
@@ -421,6 +524,14 @@ pub struct HandGalerkin {
 }
 
 impl HandGalerkin {
+    /// The hand-written Galerkin system of total degree `degree` over the Hermite basis of the
+    /// four inputs, for `params`.
+    ///
+    /// # Errors
+    ///
+    /// [`GalerkinError::Basis`](crate::galerkin::GalerkinError::Basis) or
+    /// [`GalerkinError::Tensor`](crate::galerkin::GalerkinError::Tensor) if the bases or the
+    /// tensor cannot be built.
     pub fn new(
         params: &TruckParams,
         degree: usize,
@@ -481,12 +592,12 @@ impl HandGalerkin {
         })
     }
 
-    /// Basis size $M$.
+    /// Basis size M.
     pub fn terms(&self) -> usize {
         self.m
     }
 
-    /// $(\mu + \sigma\xi_d)\,v$ projected onto $B_p$, added into `out` times `scale`.
+    /// `(μ + σ ξ_d) v` projected onto `B_p`, added into `out` times `scale`.
     fn add_times_input(
         &self,
         d: usize,
