@@ -203,7 +203,7 @@ fn launch_refuses_bad_input_by_name() {
     std::fs::write(&bad, "m = \"heavy\"\n").unwrap();
     assert_one_line_error(
         &gpcsim(&["launch", "--no-mc", "--params", bad.to_str().unwrap()]),
-        "parameter m",
+        "m: expected a number",
     );
     assert_one_line_error(
         &gpcsim(&["launch", "--no-mc", "--dt", "7e-4"]),

@@ -729,25 +729,26 @@ pub(crate) fn compile(text: &str, file: &str, overrides: &Overrides) -> Result<M
                 ));
             }
         };
-        let mut record_every = match time.get("record_every") {
-            None => 1,
-            Some(Value::Integer(n)) => usize::try_from(*n)
-                .ok()
-                .filter(|&n| n >= 1)
-                .ok_or_else(|| {
-                    c.report.error(
+        let mut record_every =
+            match time.get("record_every") {
+                None => 1,
+                Some(Value::Integer(n)) => usize::try_from(*n)
+                    .ok()
+                    .filter(|&n| n >= 1)
+                    .ok_or_else(|| {
+                        c.report.error(
+                            Location::key(Table::Time, "record_every"),
+                            ModelErrorKind::InvalidRecordEvery { value: *n },
+                        )
+                    })?,
+                Some(other) => {
+                    return Err(c.report.wrong_type(
                         Location::key(Table::Time, "record_every"),
-                        ModelErrorKind::InvalidRecordEvery { value: *n },
-                    )
-                })?,
-            Some(other) => {
-                return Err(c.report.wrong_type(
-                    Location::key(Table::Time, "record_every"),
-                    "an integer",
-                    other,
-                ));
-            }
-        };
+                        "an integer",
+                        other,
+                    ));
+                }
+            };
         let what = Resolved::Time(TimeKey::RecordEvery);
         if let Some(new) = plan.get(what) {
             old.insert(what, record_every as f64);

@@ -103,7 +103,9 @@ pub enum CollocationError {
     #[error("a tensor grid needs at least one point per input")]
     ZeroPoints,
     /// The grid would have too many nodes.
-    #[error("the {grid} over {dims} inputs has about {estimated} nodes, above the limit of {limit}")]
+    #[error(
+        "the {grid} over {dims} inputs has about {estimated} nodes, above the limit of {limit}"
+    )]
     TooManyNodes {
         /// The grid asked for.
         grid: Grid,

@@ -221,7 +221,9 @@ impl SolverSettings {
     }
     /// The recorded step indices of a grid of `steps` steps.
     pub fn recorded_steps(&self, steps: usize) -> Vec<usize> {
-        (0..=steps).filter(|&k| self.is_recorded(k, steps)).collect()
+        (0..=steps)
+            .filter(|&k| self.is_recorded(k, steps))
+            .collect()
     }
     /// How many steps of a grid of `steps` steps are recorded.
     pub fn recorded_len(&self, steps: usize) -> usize {
@@ -446,9 +448,16 @@ mod tests {
         let mut stages = Stages::new(integrator.tableau(), 1);
         for k in 0..n {
             let t = k as f64 * h;
-            let bad = explicit_step(integrator.tableau(), t, h, &mut x, &mut stages, |_, _, y, o| {
-                o[0] = lambda * y[0];
-            });
+            let bad = explicit_step(
+                integrator.tableau(),
+                t,
+                h,
+                &mut x,
+                &mut stages,
+                |_, _, y, o| {
+                    o[0] = lambda * y[0];
+                },
+            );
             assert!(!bad);
         }
         x[0]
@@ -500,7 +509,9 @@ mod tests {
         let expected = x0 + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
         let mut x = [x0];
         let mut stages = Stages::new(&RK4, 1);
-        explicit_step(&RK4, t, h, &mut x, &mut stages, |_, ts, y, o| o[0] = f(ts, y[0]));
+        explicit_step(&RK4, t, h, &mut x, &mut stages, |_, ts, y, o| {
+            o[0] = f(ts, y[0])
+        });
         assert_eq!(x[0].to_bits(), expected.to_bits());
     }
 

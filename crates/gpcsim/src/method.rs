@@ -357,7 +357,9 @@ impl Method for MonteCarlo {
         problem: &Problem,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<Solution, MethodError> {
-        let result = self.run(problem, &mut |done, total| progress(Progress { done, total }))?;
+        let result = self.run(problem, &mut |done, total| {
+            progress(Progress { done, total })
+        })?;
         let error_estimate = Some(standard_errors(&result.stats, result.samples));
         Ok(Solution {
             method: MethodInfo::MonteCarlo {
@@ -397,7 +399,9 @@ fn standard_errors(stats: &Statistics, samples: u64) -> ErrorEstimate {
     let per_state = |f: &dyn Fn(f64) -> f64| -> (Vec<f64>, Vec<f64>) {
         (0..stats.states)
             .map(|s| {
-                let max = (0..stats.len()).map(|r| f(stats.std(r, s))).fold(0.0, f64::max);
+                let max = (0..stats.len())
+                    .map(|r| f(stats.std(r, s)))
+                    .fold(0.0, f64::max);
                 (max, f(stats.std(last, s)))
             })
             .unzip()

@@ -658,8 +658,10 @@ mod tests {
     fn mean_and_variance_match_the_exact_euler_solution() {
         let system = decay(normal_k());
         let mc = MonteCarlo::new(100_000, 42).unwrap();
-        let res = mc.with_settings(every_100())
-            .run(&problem(&system), &mut |_, _| {}).unwrap();
+        let res = mc
+            .with_settings(every_100())
+            .run(&problem(&system), &mut |_, _| {})
+            .unwrap();
         assert_eq!(res.stats.len(), 11);
         assert_eq!(res.flops_per_sample_step, 3); // W*y with W = -k, + the Euler update
         assert_eq!(res.flops_per_step, 300_000);
@@ -689,8 +691,11 @@ mod tests {
         let system = decay(normal_k());
         let exact = euler_moment(1000);
         let n = 4096;
-        let random = MonteCarlo::new(n, 7).unwrap().with_settings(every_100())
-            .run(&problem(&system), &mut |_, _| {}).unwrap();
+        let random = MonteCarlo::new(n, 7)
+            .unwrap()
+            .with_settings(every_100())
+            .run(&problem(&system), &mut |_, _| {})
+            .unwrap();
         let qmc = MonteCarlo::new(n, 7)
             .unwrap()
             .with_sampling(Sampling::Qmc)
@@ -711,7 +716,7 @@ mod tests {
                         .unwrap()
                         .with_sampling(sampling)
                         .with_settings(every_100())
-            .run(&problem(&system), &mut |_, _| {})
+                        .run(&problem(&system), &mut |_, _| {})
                         .unwrap();
                     (r.stats.mean(last, 0) - exact).powi(2)
                 })
@@ -752,8 +757,11 @@ mod tests {
                     .num_threads(threads)
                     .build()
                     .unwrap()
-                    .install(|| mc.with_settings(every_100())
-            .run(&problem(&system), &mut |_, _| {}).unwrap())
+                    .install(|| {
+                        mc.with_settings(every_100())
+                            .run(&problem(&system), &mut |_, _| {})
+                            .unwrap()
+                    })
             };
             let one = run(1);
             let two = run(2);
@@ -769,7 +777,7 @@ mod tests {
                 .unwrap()
                 .with_sampling(sampling)
                 .with_settings(every_100())
-            .run(&problem(&system), &mut |_, _| {})
+                .run(&problem(&system), &mut |_, _| {})
                 .unwrap();
             assert_ne!(other.stats.mean, one.stats.mean);
         }
@@ -903,7 +911,9 @@ mod tests {
             .unwrap()
             .with_chunk(8)
             .unwrap()
-            .run(&problem(&system), &mut |done, total| seen.push((done, total)))
+            .run(&problem(&system), &mut |done, total| {
+                seen.push((done, total))
+            })
             .unwrap();
         assert_eq!(seen, vec![(512, 1000), (1000, 1000)]);
     }

@@ -144,7 +144,9 @@ pub enum StabilityError {
         diverged: Diverged,
     },
     /// A non-finite Jacobian entry.
-    #[error("the Jacobian of the rates is not finite at step {step} with {inputs} (a domain error?)")]
+    #[error(
+        "the Jacobian of the rates is not finite at step {step} with {inputs} (a domain error?)"
+    )]
     NonFiniteJacobian {
         /// The step index.
         step: usize,
@@ -169,7 +171,11 @@ pub struct StabilityReport {
 /// The probe points: every input at its mean, then each input alone at each quantile of
 /// [`PROBE_QUANTILES`].
 pub fn probe_points(system: &System) -> Vec<Vec<f64>> {
-    let mean: Vec<f64> = system.inputs.iter().map(|i| i.distribution.mean()).collect();
+    let mean: Vec<f64> = system
+        .inputs
+        .iter()
+        .map(|i| i.distribution.mean())
+        .collect();
     let mut points = vec![mean.clone()];
     for (j, input) in system.inputs.iter().enumerate() {
         for p in PROBE_QUANTILES {
@@ -224,7 +230,10 @@ pub fn jacobian(system: &System, t: f64, k: usize, u: &[f64], x: &[f64], jac: &m
 
 /// Checks that `settings.integrator` with the problem's `Δt` amplifies no damped mode along the
 /// probe trajectories (see the module).
-pub fn check(problem: &Problem, settings: &SolverSettings) -> Result<StabilityReport, StabilityError> {
+pub fn check(
+    problem: &Problem,
+    settings: &SolverSettings,
+) -> Result<StabilityReport, StabilityError> {
     let system = problem.system();
     let tableau = settings.integrator.tableau();
     let dt = system.grid.dt();

@@ -263,6 +263,7 @@ impl Expression {
 
 /// Why a time grid was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum TimeGridError {
     /// The time step is not a finite positive number.
     #[error("time step dt = {dt} must be finite and > 0")]

@@ -10,8 +10,8 @@ pub mod truck;
 
 use crate::distribution::{Normal, Uniform};
 use crate::system::{
-    Expression, Input, Monomial, NonPolynomialTerm, Problem, StateInfo, System, Term,
-    TimeFunction, TimeGrid,
+    Expression, Input, Monomial, NonPolynomialTerm, Problem, StateInfo, System, Term, TimeFunction,
+    TimeGrid,
 };
 
 /// `c g(t) u^a x^b` with `g` the time function `time_function`, from `(variable, power)` lists.
@@ -83,7 +83,6 @@ pub fn decay_normal(k: f64, dt: f64) -> System {
     }
 }
 
-
 /// `dy/dt = a y²`, `y(0) = 1`, `a ~ U(0, 1)`: blows up at `t = 1/a`, inside `[0, 2]` for `a > 1/2`.
 pub fn blow_up() -> System {
     System {
@@ -99,7 +98,6 @@ pub fn blow_up() -> System {
         grid: TimeGrid::new(2.0, 1e-3).expect("whole steps"),
     }
 }
-
 
 /// Three states, three inputs: quadratic and cubic state monomials, input products, time
 /// functions (one using the step index), repeated terms, constants, one non-polynomial term
@@ -237,7 +235,6 @@ pub fn truck_shaped(steps: usize) -> System {
         grid: TimeGrid::new(steps as f64 * 1e-3, 1e-3).expect("whole steps"),
     }
 }
-
 
 /// The hand-written truck of [`truck::TruckParams::default`], validated.
 pub fn truck() -> Problem {

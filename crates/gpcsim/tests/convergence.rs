@@ -3,9 +3,9 @@
 
 use gpcsim::convergence::equivalent_samples;
 use gpcsim::galerkin::Galerkin;
+use gpcsim::integrate::SolverSettings;
 use gpcsim::montecarlo::MonteCarlo;
 use gpcsim::stats::Statistics;
-use gpcsim::integrate::SolverSettings;
 use gpcsim::system::Problem;
 use gpcsim::test_models;
 
@@ -97,7 +97,10 @@ fn flop_counts_are_what_the_kernels_execute() {
         assert!(g.flops_per_rhs() > 0);
     }
     let plan = gpcsim::simulate::BatchPlan::new(&system, SolverSettings::default());
-    let mc = MonteCarlo::new(200, 1).unwrap().run(&system, &mut |_, _| {}).unwrap();
+    let mc = MonteCarlo::new(200, 1)
+        .unwrap()
+        .run(&system, &mut |_, _| {})
+        .unwrap();
     assert_eq!(mc.flops_per_sample_step, plan.flops_per_sample_step());
     assert_eq!(mc.flops_per_step, 200 * plan.flops_per_sample_step());
 }

@@ -5,13 +5,13 @@
 use gpcsim::distribution::{Beta, Distribution, Gamma, Normal, Uniform};
 use gpcsim::galerkin::Galerkin;
 use gpcsim::integrate::{Integrator, SolverSettings};
-use gpcsim::system::Problem;
-use gpcsim::test_models::truck::{HandGalerkin, TruckParams};
 use gpcsim::pce::BasisEvaluator;
 use gpcsim::quadrature::TensorRule;
+use gpcsim::system::Problem;
 use gpcsim::system::{
     Expression, Input, Monomial, StateInfo, System, Term, TimeFunction, TimeGrid,
 };
+use gpcsim::test_models::truck::{HandGalerkin, TruckParams};
 use gpcsim::tolerance::PROJECTION_ROUNDING;
 
 /// Projection of the RHS by a tensor Gauss rule of `points` per dimension.

@@ -4,9 +4,9 @@
 
 use gpcsim::collocation::Collocation;
 use gpcsim::galerkin::Galerkin;
+use gpcsim::integrate::SolverSettings;
 use gpcsim::montecarlo::MonteCarlo;
 use gpcsim::stats::Statistics;
-use gpcsim::integrate::SolverSettings;
 use gpcsim::system::Problem;
 use gpcsim::test_models;
 

@@ -127,4 +127,3 @@ pub fn run(args: ConvergenceArgs) -> anyhow::Result<()> {
     crate::output::outln!("wrote {} files to {}", written.len(), out.display());
     Ok(())
 }
-

@@ -1,11 +1,11 @@
 //! `gpcsim launch`: the truck launch study (stochastic Galerkin against a Monte Carlo baseline).
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use clap::Args;
-use gpcsim::integrate::{Integrator, SolverSettings};
+use gpcsim::integrate::Integrator;
 use gpcsim::method::{Method, MethodInfo, StochasticGalerkin};
 use gpcsim::montecarlo::MonteCarlo;
-use gpcsim_model::{AppliedOverride, Overrides};
+use gpcsim_model::Overrides;
 use gpcsim_report::study::{self, StudyResults};
 use serde_json::json;
 use std::path::PathBuf;
@@ -70,14 +70,10 @@ impl From<IntegratorName> for Integrator {
 }
 
 /// The embedded truck with the overrides of `--params`, `--dt` and `--t-end` applied.
-fn truck(args: &LaunchArgs) -> anyhow::Result<(gpcsim_model::Model, Vec<AppliedOverride>)> {
+fn truck(args: &LaunchArgs) -> anyhow::Result<gpcsim_model::Model> {
     let mut overrides = match &args.params {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read params file {}", path.display()))?;
-            Overrides::from_toml_str(&text, &path.display().to_string())?
-        }
-        None => Overrides::new(),
+        Some(path) => Overrides::load(path)?,
+        None => Overrides::new().with_origin("the command line"),
     };
     if let Some(dt) = args.dt {
         overrides = overrides.time("dt", dt);
@@ -92,13 +88,11 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
     if args.degree == 0 {
         bail!("--degree must be at least 1");
     }
-    let (model, applied) = truck(&args)?;
+    let model = truck(&args)?;
     let system = &model.system;
     let problem = model.problem();
-    let settings = SolverSettings {
-        integrator: args.integrator.into(),
-        ..model.settings
-    };
+    let mut settings = model.settings;
+    settings.integrator = args.integrator.into();
     let steps = system.grid.steps();
     eprintln!(
         "truck launch: {} steps of {} s, gPC degree {}{}",
@@ -153,7 +147,7 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
         at_end.insert(name.to_string(), entry);
     }
     let mut summary = summary::problem(system, None);
-    summary["overrides"] = serde_json::to_value(&applied)?;
+    summary["overrides"] = serde_json::to_value(&model.overrides)?;
     summary["gpc"] = serde_json::to_value(&gpc)?;
     summary["at_t_end"] = serde_json::Value::Object(at_end);
     if let Some(mc) = &mc {
@@ -168,9 +162,9 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
         primary: stats,
         sobol: Some(&sobol),
         baseline: mc.as_ref().map(|m| &m.statistics),
-        baseline_label: mc
-            .as_ref()
-            .map_or(String::new(), |m| format!("MC N={}", m.cost.model_evaluations)),
+        baseline_label: mc.as_ref().map_or(String::new(), |m| {
+            format!("MC N={}", m.cost.model_evaluations)
+        }),
     };
     let written = study::write_all(&args.out, &results, &summary)?;
 

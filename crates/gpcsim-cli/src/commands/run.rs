@@ -102,11 +102,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
                         .with_sampling(sampling)
                         .with_settings(settings),
                 ),
-                format!(
-                    "{} N={}",
-                    if args.qmc { "QMC" } else { "MC" },
-                    args.samples
-                ),
+                format!("{} N={}", if args.qmc { "QMC" } else { "MC" }, args.samples),
             )
         }
     };

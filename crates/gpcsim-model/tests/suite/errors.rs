@@ -550,7 +550,10 @@ fn bad_time_grid() {
     let e = error(&with("dt = 0.1", "dt = 0.1\nrecord_every = 0"));
     mentions(
         &e,
-        &["[time] key record_every", "record_every must be a positive integer, got 0"],
+        &[
+            "[time] key record_every",
+            "record_every must be a positive integer, got 0",
+        ],
     );
     let e = error(&with("dt = 0.1", "dt = 0.1\nrecord_every = -3"));
     assert_eq!(e.kind, ModelErrorKind::InvalidRecordEvery { value: -3 });

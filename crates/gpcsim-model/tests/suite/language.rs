@@ -2,8 +2,8 @@
 //! each other, as at Runge–Kutta stages), through whole simulations under Euler and RK4, and the
 //! errors for their misuse.
 
-use gpcsim::simulate::simulate_one;
 use gpcsim::integrate::{Integrator, SolverSettings};
+use gpcsim::simulate::simulate_one;
 use gpcsim::system::System;
 use gpcsim::tolerance::EXACT_RELATIVE;
 use gpcsim_model::expr::{ExprErrorKind, Function};

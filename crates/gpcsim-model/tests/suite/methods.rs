@@ -48,13 +48,17 @@ fn decay_uniform_by_all_methods_matches_closed_form() {
 
     let c = Collocation::tensor(6, 12)
         .with_settings(m.settings)
-        .run(&m.problem()).unwrap();
+        .run(&m.problem())
+        .unwrap();
     let cs = c.pce.statistics();
     assert!((cs.mean(last, 0) - mean).abs() < 1e-9 * mean);
     assert!((cs.mean(last, 0) - g.mean(last, 0)).abs() < 1e-9 * mean);
 
-    let mc = MonteCarlo::new(20_000, 7).unwrap().with_settings(m.settings)
-        .run(&m.problem(), &mut |_, _| {}).unwrap();
+    let mc = MonteCarlo::new(20_000, 7)
+        .unwrap()
+        .with_settings(m.settings)
+        .run(&m.problem(), &mut |_, _| {})
+        .unwrap();
     let se = mc.stats.std(last, 0) / (mc.samples as f64).sqrt();
     assert!((mc.stats.mean(last, 0) - mean).abs() < MC_STANDARD_ERRORS * se);
 }
@@ -86,7 +90,8 @@ fn decay_gamma_by_all_methods_matches_closed_form() {
 
     let c = Collocation::tensor(6, 14)
         .with_settings(m.settings)
-        .run(&m.problem()).unwrap();
+        .run(&m.problem())
+        .unwrap();
     assert!((c.pce.statistics().mean(last, 0) - mean).abs() < 1e-6 * mean);
 
     let mc = MonteCarlo::new(20_000, 3)
@@ -104,7 +109,8 @@ fn ishigami_sobol_indices_by_collocation_through_the_model_path() {
     let m = model("ishigami");
     let c = Collocation::tensor(12, 20)
         .with_settings(m.settings)
-        .run(&m.problem()).unwrap();
+        .run(&m.problem())
+        .unwrap();
     let last = c.pce.len() - 1;
     assert_ishigami_indices(&c.pce.sobol(last, 0));
 }
@@ -142,7 +148,10 @@ fn oscillator_galerkin_agrees_with_collocation() {
         .statistics();
     let c = Collocation::tensor(4, 8)
         .with_settings(m.settings)
-        .run(&m.problem()).unwrap().pce.statistics();
+        .run(&m.problem())
+        .unwrap()
+        .pce
+        .statistics();
     assert_eq!(g.len(), c.len());
     for r in 0..g.len() {
         for s in 0..2 {

@@ -58,10 +58,7 @@ fn without_overrides_the_model_is_the_file() {
     .unwrap();
     assert!(a.overrides.is_empty());
     assert_eq!(a.constants, b.constants);
-    assert_eq!(
-        crate::golden::dump(&a),
-        crate::golden::dump(&b)
-    );
+    assert_eq!(crate::golden::dump(&a), crate::golden::dump(&b));
 }
 
 #[test]

@@ -45,11 +45,7 @@ fn state_label(system: &System, s: usize) -> String {
 }
 
 /// `t,<state>_mean,<state>_std,...`
-pub fn write_stats_csv(
-    path: &Path,
-    system: &System,
-    stats: &Statistics,
-) -> Result<PathBuf> {
+pub fn write_stats_csv(path: &Path, system: &System, stats: &Statistics) -> Result<PathBuf> {
     let mut header = vec!["t".to_string()];
     for s in &system.states {
         header.push(format!("{}_mean", s.name));
@@ -70,11 +66,7 @@ pub fn write_stats_csv(
 }
 
 /// `t,state,input,first,total`
-pub fn write_sobol_csv(
-    path: &Path,
-    system: &System,
-    sobol: &SobolTrajectory,
-) -> Result<PathBuf> {
+pub fn write_sobol_csv(path: &Path, system: &System, sobol: &SobolTrajectory) -> Result<PathBuf> {
     let mut out = CsvOut::create(path, &["t", "state", "input", "first", "total"])?;
     for r in 0..sobol.times.len() {
         let t = format_f64(sobol.times[r]);

@@ -96,7 +96,6 @@ impl Galerkin {
             }
         }
     }
-
 }
 
 #[inline]
@@ -270,7 +269,10 @@ fn fused_rows<const S: usize, const X: usize, C: FlopCounter>(
                 }
             }
         }
-        for (&(j, k), &v) in block.off.index[off.clone()].iter().zip(&block.off.values[off]) {
+        for (&(j, k), &v) in block.off.index[off.clone()]
+            .iter()
+            .zip(&block.off.values[off])
+        {
             let (j, k) = (j as usize, k as usize);
             // SAFETY: as above. (j,k) stands for (k,j) too: squares double at the end.
             unsafe {
@@ -321,4 +323,3 @@ fn chain_product<C: FlopCounter>(
     }
     products[chain.slot] = out;
 }
-

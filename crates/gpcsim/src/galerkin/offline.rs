@@ -434,7 +434,6 @@ impl Galerkin {
         }
         Ok(x0)
     }
-
 }
 
 /// Exact PCE of an input monomial `Π_j u_j^(a_j)` over the basis of its degree.

@@ -191,7 +191,6 @@ pub fn smolyak_rule(
     Ok(rule)
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -257,5 +256,4 @@ mod tests {
         // Bound by enumeration for small cases: level 1 in 2-D is 2x1 + 1x2 + 1x1 = 5 nodes.
         assert_eq!(smolyak_size_bound(2, 1), 5);
     }
-
 }

@@ -445,4 +445,3 @@ pub(super) fn integrate_dispatch(
     }
     integrate(plan, lanes, b, inputs, observer)
 }
-

@@ -260,11 +260,18 @@ pub fn simulate_one(
     let mut stages = Stages::new(tableau, n);
     let steps = grid.steps();
     for k in 0..steps {
-        explicit_step(tableau, grid.time(k), grid.dt(), &mut x, &mut stages, |_, t, y, o| {
-            for (o, e) in o.iter_mut().zip(&system.rates) {
-                *o = e.eval(tfs, t, k, inputs, y);
-            }
-        });
+        explicit_step(
+            tableau,
+            grid.time(k),
+            grid.dt(),
+            &mut x,
+            &mut stages,
+            |_, t, y, o| {
+                for (o, e) in o.iter_mut().zip(&system.rates) {
+                    *o = e.eval(tfs, t, k, inputs, y);
+                }
+            },
+        );
         check(&x, k + 1)?;
         if settings.is_recorded(k + 1, steps) {
             out.push(x.clone());
@@ -288,7 +295,9 @@ pub(crate) mod tests {
 
     /// The mixed test system with every 7th step recorded.
     fn mixed_settings(integrator: Integrator) -> SolverSettings {
-        SolverSettings::new(integrator).with_record_every(7).unwrap()
+        SolverSettings::new(integrator)
+            .with_record_every(7)
+            .unwrap()
     }
 
     fn lane_inputs(lanes: usize) -> Vec<f64> {

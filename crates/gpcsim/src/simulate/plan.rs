@@ -412,4 +412,3 @@ impl BatchPlan {
             .flops_per_step(self.flops_per_rhs(), self.states() as u64)
     }
 }
-
