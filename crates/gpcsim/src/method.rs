@@ -92,8 +92,10 @@ pub struct Cost {
     /// Floating-point operations of one time step of the whole method: the coefficient system
     /// (Galerkin), all nodes (collocation) or all samples (Monte Carlo).
     pub flops_per_step: u64,
-    /// Per node or per sample and time step, for the sampling methods.
+    /// Per Monte Carlo sample and time step (Monte Carlo only).
     pub flops_per_sample_step: Option<u64>,
+    /// Per collocation node and time step (collocation only).
+    pub flops_per_node_step: Option<u64>,
     /// Deterministic model runs: the nodes or samples simulated (0 for Galerkin, which solves
     /// one coupled coefficient system instead).
     pub model_evaluations: u64,
@@ -294,6 +296,7 @@ impl Method for StochasticGalerkin {
                 online_seconds: run.online_seconds,
                 flops_per_step: gpc.flops_per_step(),
                 flops_per_sample_step: None,
+                flops_per_node_step: None,
                 model_evaluations: 0,
             },
             pce: Some(run.trajectory),
@@ -341,7 +344,8 @@ impl Method for Collocation {
                 offline_seconds: 0.0,
                 online_seconds: result.wall_seconds,
                 flops_per_step: result.flops_per_node_step.saturating_mul(nodes),
-                flops_per_sample_step: Some(result.flops_per_node_step),
+                flops_per_sample_step: None,
+                flops_per_node_step: Some(result.flops_per_node_step),
                 model_evaluations: nodes,
             },
             pce: Some(result.pce),
@@ -377,6 +381,7 @@ impl Method for MonteCarlo {
                 online_seconds: result.wall_seconds,
                 flops_per_step: result.flops_per_step,
                 flops_per_sample_step: Some(result.flops_per_sample_step),
+                flops_per_node_step: None,
                 model_evaluations: result.samples,
             },
             exactness: Exactness::approximate(vec![format!(
@@ -414,5 +419,93 @@ fn standard_errors(stats: &Statistics, samples: u64) -> ErrorEstimate {
         mean_at_end,
         std_max,
         std_at_end,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::family::Family;
+    use crate::quadrature::GaussRule;
+    use crate::tolerance::{EXACT_RELATIVE, MC_STANDARD_ERRORS};
+
+    /// The exact mean and std of the Euler solution `(1 − k dt)^n` of `dy/dt = −k y` at
+    /// `t = 1`, `k ~ U(0, 1) = (1 + ξ)/2`, by a Gauss–Legendre rule exact for its degree.
+    fn decay_truth() -> (f64, f64) {
+        let n = 1000;
+        let rule = GaussRule::new(Family::Legendre, n + 2).unwrap();
+        let y = |xi: f64| (1.0 - 0.5 * (1.0 + xi) * 1e-3).powi(n as i32);
+        let m1 = rule.integrate(y);
+        let m2 = rule.integrate(|xi| y(xi).powi(2));
+        (m1, (m2 - m1 * m1).sqrt())
+    }
+
+    #[test]
+    fn every_method_solves_through_one_interface() {
+        let problem = crate::test_models::decay_uniform();
+        let (mean, std) = decay_truth();
+        let methods: Vec<(Box<dyn Method>, f64)> = vec![
+            (Box::new(StochasticGalerkin::new(8)), 1e-9),
+            (Box::new(Collocation::tensor(8, 12)), 1e-9),
+            (Box::new(MonteCarlo::new(20_000, 5).unwrap()), f64::NAN),
+        ];
+        for (method, tolerance) in methods {
+            let mut calls = 0;
+            let solution = method.solve(&problem, &mut |_| calls += 1).unwrap();
+            assert!(calls >= 1);
+            assert_eq!(solution.statistics.len(), 1001);
+            let (m, s) = solution.at_end(0);
+            match &solution.method {
+                MethodInfo::MonteCarlo { samples, .. } => {
+                    let e = solution.error_estimate.as_ref().unwrap();
+                    assert!((m - mean).abs() < MC_STANDARD_ERRORS * e.mean_at_end[0]);
+                    assert!((s - std).abs() < MC_STANDARD_ERRORS * e.std_at_end[0]);
+                    assert_eq!(solution.cost.model_evaluations, *samples);
+                    assert_eq!(
+                        solution.cost.flops_per_step,
+                        solution.cost.flops_per_sample_step.unwrap() * samples
+                    );
+                    assert!(!solution.exactness.exact);
+                    assert!(solution.pce.is_none());
+                }
+                other => {
+                    assert!((m - mean).abs() < tolerance, "{other:?}: {m} vs {mean}");
+                    assert!((s - std).abs() < tolerance * 10.0, "{other:?}: {s} vs {std}");
+                    assert!(solution.exactness.exact, "{other:?}");
+                    assert!(solution.pce.is_some());
+                }
+            }
+            // The summary serialises with the method's name and the final statistics.
+            let json = serde_json::to_value(&solution).unwrap();
+            assert!(json["method"]["name"].is_string());
+            let last = &json["final_mean_std"][0];
+            assert!((last[0].as_f64().unwrap() - m).abs() <= EXACT_RELATIVE * m.abs());
+        }
+    }
+
+    #[test]
+    fn collocation_below_the_needed_rule_is_marked_approximate() {
+        let problem = crate::test_models::decay_uniform();
+        let solution = Collocation::tensor(4, 3).solve(&problem, &mut |_| {}).unwrap();
+        assert!(!solution.exactness.exact);
+        assert_eq!(solution.exactness.approximations.len(), 1);
+        let solution = Collocation::smolyak(4, 3).solve(&problem, &mut |_| {}).unwrap();
+        assert!(!solution.exactness.exact);
+    }
+
+    #[test]
+    fn divergence_is_one_error_for_every_method() {
+        let problem = crate::system::Problem::new(crate::test_models::blow_up()).unwrap();
+        let methods: Vec<Box<dyn Method>> = vec![
+            Box::new(StochasticGalerkin::new(2)),
+            Box::new(Collocation::new(2)),
+            Box::new(MonteCarlo::new(64, 1).unwrap()),
+        ];
+        for method in methods {
+            let err = method.solve(&problem, &mut |_| {}).unwrap_err();
+            let d = err.diverged().unwrap_or_else(|| panic!("{err}"));
+            assert_eq!(d.state, "y");
+            assert!(err.to_string().contains("diverged"), "{err}");
+        }
     }
 }

@@ -304,6 +304,15 @@ fn unknown_distribution() {
 fn method_defaults_to_euler() {
     let m = gpcsim_model::parse(&with("method = \"euler\"\n", ""), "m.toml").unwrap();
     assert_eq!(m.settings.integrator, gpcsim::integrate::Integrator::Euler);
+    // Every integrator of the engine is selectable by its name.
+    for integrator in gpcsim::integrate::Integrator::ALL {
+        let text = with(
+            "method = \"euler\"",
+            &format!("method = \"{}\"", integrator.name()),
+        );
+        let m = gpcsim_model::parse(&text, "m.toml").unwrap();
+        assert_eq!(m.settings.integrator, integrator);
+    }
 }
 
 #[test]
@@ -558,7 +567,10 @@ fn bad_time_grid() {
     let e = error(&with("dt = 0.1", "dt = 0.1\nrecord_every = -3"));
     assert_eq!(e.kind, ModelErrorKind::InvalidRecordEvery { value: -3 });
     let e = error(&with(r#"method = "euler""#, r#"method = "rk5""#));
-    mentions(&e, &["[time] key method", "unknown method \"rk5\""]);
+    mentions(
+        &e,
+        &["[time] key method", "unknown method \"rk5\"", "euler, heun, rk4"],
+    );
     // Expressions of constants are allowed in [time].
     let model = parse(&with("dt = 0.1", "dt = \"y0/20\""), FILE).unwrap();
     assert_eq!(model.system.grid.steps(), 20);

@@ -141,9 +141,9 @@ impl Galerkin {
 
         // Rows each state monomial must provide: union over the groups that use it.
         let mut needed: BTreeMap<Monomial, (usize, BTreeSet<u32>)> = BTreeMap::new();
-        #[allow(clippy::type_complexity)]
-        let mut multipliers: BTreeMap<(usize, Monomial), (Option<SparseRows<u32>>, usize)> =
-            BTreeMap::new();
+        // (equation, U) -> (multiplier A_U, length of its inner sum).
+        type Multipliers = BTreeMap<(usize, Monomial), (Option<SparseRows<u32>>, usize)>;
+        let mut multipliers: Multipliers = BTreeMap::new();
         for ((e, u), members) in &grouped {
             let max_state_degree = members
                 .keys()
