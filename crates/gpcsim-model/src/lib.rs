@@ -121,6 +121,35 @@
 //! let rate = system.rates[0].eval(&system.time_functions, 0.0, 0, &[1.0], &[2.0]);
 //! assert_eq!(rate, -2.0);
 //! ```
+//!
+//! ## The truck, on board and through the method interface (the README's example)
+//!
+//! ```
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! use gpcsim::galerkin::Galerkin;
+//! use gpcsim::method::{Method, StochasticGalerkin};
+//! use gpcsim_model::Overrides;
+//!
+//! let truck = gpcsim_model::embedded_with("truck-launch", &Overrides::new().input("u1", "std", 30.0))?;
+//! let problem = truck.problem();                   // validated once
+//! // On board: offline once, then predict from any coefficient state, allocation-free.
+//! let gpc = Galerkin::new(&problem, 4, truck.settings)?;
+//! let mut ws = gpc.workspace();
+//! let mut x = gpc.initial().to_vec();              // or a current state estimate's coefficients
+//! gpc.predict(0, 500, &mut x, &mut ws, None)?;     // 0.5 s ahead
+//! // Any method through one interface: statistics, PCE, cost, exactness, error estimate.
+//! let solution = StochasticGalerkin::new(4)
+//!     .with_settings(truck.settings)
+//!     .solve(&problem, &mut |_| {})?;
+//! let pce = solution.pce.as_ref().expect("Galerkin has a PCE");
+//! let sobol = pce.sobol(pce.len() - 1, 3);         // tau_s at t_end
+//! println!("S_T(u1) = {:.3}, {} FLOPs/step", sobol.total(2), solution.cost.flops_per_step);
+//! // The driver dominates the shaft torque's variance at t_end; the overridden std is applied.
+//! assert!(sobol.total(2) > 0.5);
+//! assert_eq!(truck.overrides.len(), 1);
+//! assert!(x[0] > 140.0 && x[0] < 150.0);           // mean engine speed after 0.5 s
+//! # Ok(()) }
+//! ```
 
 #![allow(
     clippy::result_large_err,

@@ -470,7 +470,10 @@ mod tests {
                 }
                 other => {
                     assert!((m - mean).abs() < tolerance, "{other:?}: {m} vs {mean}");
-                    assert!((s - std).abs() < tolerance * 10.0, "{other:?}: {s} vs {std}");
+                    assert!(
+                        (s - std).abs() < tolerance * 10.0,
+                        "{other:?}: {s} vs {std}"
+                    );
                     assert!(solution.exactness.exact, "{other:?}");
                     assert!(solution.pce.is_some());
                 }
@@ -486,10 +489,14 @@ mod tests {
     #[test]
     fn collocation_below_the_needed_rule_is_marked_approximate() {
         let problem = crate::test_models::decay_uniform();
-        let solution = Collocation::tensor(4, 3).solve(&problem, &mut |_| {}).unwrap();
+        let solution = Collocation::tensor(4, 3)
+            .solve(&problem, &mut |_| {})
+            .unwrap();
         assert!(!solution.exactness.exact);
         assert_eq!(solution.exactness.approximations.len(), 1);
-        let solution = Collocation::smolyak(4, 3).solve(&problem, &mut |_| {}).unwrap();
+        let solution = Collocation::smolyak(4, 3)
+            .solve(&problem, &mut |_| {})
+            .unwrap();
         assert!(!solution.exactness.exact);
     }
 

@@ -569,7 +569,11 @@ fn bad_time_grid() {
     let e = error(&with(r#"method = "euler""#, r#"method = "rk5""#));
     mentions(
         &e,
-        &["[time] key method", "unknown method \"rk5\"", "euler, heun, rk4"],
+        &[
+            "[time] key method",
+            "unknown method \"rk5\"",
+            "euler, heun, rk4",
+        ],
     );
     // Expressions of constants are allowed in [time].
     let model = parse(&with("dt = 0.1", "dt = \"y0/20\""), FILE).unwrap();
