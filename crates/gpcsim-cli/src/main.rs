@@ -4,6 +4,7 @@
 mod commands;
 mod output;
 mod progress;
+mod report;
 mod summary;
 
 use clap::{Parser, Subcommand};

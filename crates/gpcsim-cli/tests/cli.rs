@@ -284,16 +284,18 @@ fn model_errors_and_divergence_are_one_line() {
     .unwrap();
     for method in ["galerkin", "collocation", "mc"] {
         let out = dir.join(format!("out-{method}"));
-        let o = gpcsim(&[
+        let mut args = vec![
             "run",
             diverging.to_str().unwrap(),
             "--method",
             method,
-            "--samples",
-            "100",
             "--out",
             out.to_str().unwrap(),
-        ]);
+        ];
+        if method == "mc" {
+            args.extend(["--samples", "100"]);
+        }
+        let o = gpcsim(&args);
         assert_one_line_error(&o, "y");
         assert!(stderr(&o).contains("step"), "{method}: {}", stderr(&o));
         assert!(

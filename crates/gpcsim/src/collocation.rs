@@ -128,10 +128,32 @@ pub enum CollocationError {
     /// A node's simulation diverged.
     #[error(transparent)]
     Diverged(#[from] Diverged),
+    /// A tensor grid too coarse to project the degree exactly.
+    #[error(
+        "a tensor grid of {points_per_dim} points per input cannot project degree {degree} exactly: it needs at least {needed} points per input"
+    )]
+    TooFewPoints {
+        /// Points per input asked for.
+        points_per_dim: usize,
+        /// The degree.
+        degree: usize,
+        /// The least that works, `degree + 1`.
+        needed: usize,
+    },
+    /// A Smolyak level too low for the degree.
+    #[error(
+        "a Smolyak grid of level {level} cannot project degree {degree} exactly: it needs level {degree} or more"
+    )]
+    SmolyakLevelTooLow {
+        /// The level asked for.
+        level: usize,
+        /// The degree (the least level that works).
+        degree: usize,
+    },
 }
 
 /// A collocation configuration.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Collocation {
     /// Total degree `p` of the basis.
     pub degree: usize,
@@ -139,6 +161,8 @@ pub struct Collocation {
     pub grid: Grid,
     /// How each node is integrated.
     pub settings: SolverSettings,
+    /// The error estimate, its tolerance, and whether to run a grid below the needed rule.
+    pub checks: crate::method::Checks,
 }
 
 /// What a run returns.
@@ -175,6 +199,7 @@ impl Collocation {
             degree,
             grid: Grid::Tensor { points_per_dim },
             settings: SolverSettings::default(),
+            checks: crate::method::Checks::default(),
         }
     }
     /// Degree `degree` on the Smolyak grid of level `level`, Euler.
@@ -183,12 +208,52 @@ impl Collocation {
             degree,
             grid: Grid::Smolyak { level },
             settings: SolverSettings::default(),
+            checks: crate::method::Checks::default(),
         }
     }
     /// The same configuration integrating with `settings`.
     pub fn with_settings(mut self, settings: SolverSettings) -> Self {
         self.settings = settings;
         self
+    }
+    /// The same configuration with `checks`.
+    pub fn with_checks(mut self, checks: crate::method::Checks) -> Self {
+        self.checks = checks;
+        self
+    }
+
+    /// Whether the grid integrates every product of two degree-`p` basis polynomials exactly,
+    /// so that the projection of a degree-`p` polynomial output is exact: `n ≥ p + 1` Gauss
+    /// points per input (exact to degree `2n − 1 ≥ 2p + 1`), or a Smolyak level `ℓ ≥ p`
+    /// (exact to total degree `2ℓ + 1`).
+    pub fn is_exact_rule(&self) -> bool {
+        match self.grid {
+            Grid::Tensor { points_per_dim } => points_per_dim > self.degree,
+            Grid::Smolyak { level } => level >= self.degree,
+        }
+    }
+
+    /// The configuration one level lower (degree `p − 1` on the next smaller grid), whose
+    /// results the error estimate compares with; `None` at degree 0 or the smallest grid.
+    pub fn lower(&self) -> Option<Collocation> {
+        let degree = self.degree.checked_sub(1)?;
+        let grid = match self.grid {
+            Grid::Tensor { points_per_dim } if points_per_dim >= 2 => Grid::Tensor {
+                points_per_dim: points_per_dim - 1,
+            },
+            Grid::Smolyak { level } if level >= 1 => Grid::Smolyak { level: level - 1 },
+            _ => return None,
+        };
+        Some(Collocation {
+            degree,
+            grid,
+            settings: self.settings,
+            checks: crate::method::Checks {
+                force: true,
+                estimate: false,
+                ..self.checks
+            },
+        })
     }
 
     /// Node count over `dims` inputs: exact for tensor grids, an upper bound (before merging)
@@ -258,6 +323,20 @@ impl Collocation {
     pub fn run(&self, problem: &Problem) -> Result<CollocationResult, CollocationError> {
         let start = Instant::now();
         let system = problem.system();
+        let zero_points = matches!(self.grid, Grid::Tensor { points_per_dim: 0 });
+        if !self.checks.force && !zero_points && !self.is_exact_rule() {
+            return Err(match self.grid {
+                Grid::Tensor { points_per_dim } => CollocationError::TooFewPoints {
+                    points_per_dim,
+                    degree: self.degree,
+                    needed: self.degree + 1,
+                },
+                Grid::Smolyak { level } => CollocationError::SmolyakLevelTooLow {
+                    level,
+                    degree: self.degree,
+                },
+            });
+        }
         let plan = BatchPlan::new(problem, self.settings);
         let dims = system.inputs.len();
         if dims == 0 {
@@ -514,7 +593,13 @@ mod tests {
         }
         // A lower level is exact only for lower degrees: level 1 integrates total degree 3,
         // not the degree-6 products behind the variance.
-        let low = Collocation::smolyak(3, 1).run(&system).unwrap();
+        let low = Collocation::smolyak(3, 1)
+            .with_checks(crate::method::Checks {
+                force: true,
+                ..Default::default()
+            })
+            .run(&system)
+            .unwrap();
         assert!((low.pce.std(1, 0) - scale).abs() > 1e-6 * scale);
     }
 

@@ -297,7 +297,16 @@ pub fn run(
         });
     }
     let steps = problem.grid.steps();
-    let gpc_method = |degree: usize| StochasticGalerkin::new(degree).with_settings(config.settings);
+    // The study measures the error against its own reference: no second run per degree.
+    let checks = crate::method::Checks {
+        estimate: false,
+        ..Default::default()
+    };
+    let gpc_method = |degree: usize| {
+        StochasticGalerkin::new(degree)
+            .with_settings(config.settings)
+            .with_checks(checks)
+    };
     progress(&format!(
         "reference: gPC degree {}",
         config.reference_degree

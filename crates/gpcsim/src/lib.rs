@@ -44,6 +44,7 @@ pub mod basis;
 pub mod collocation;
 pub mod convergence;
 pub mod distribution;
+pub mod estimate;
 pub mod family;
 pub mod galerkin;
 pub mod integrate;

@@ -43,6 +43,29 @@ pub struct Progress {
     pub total: u64,
 }
 
+/// How far a method checks itself: the tolerance of its error estimate, whether to compute the
+/// estimate, and whether to run a setting known to be inexact anyway.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Checks {
+    /// Relative tolerance of the error estimate (relative to each state's scale).
+    pub tolerance: f64,
+    /// Compute the spectral methods' error estimate (a second run one degree lower).
+    pub estimate: bool,
+    /// Run a setting known to be inexact (e.g. too few collocation points) instead of refusing
+    /// it; the result is marked inexact.
+    pub force: bool,
+}
+
+impl Default for Checks {
+    fn default() -> Self {
+        Self {
+            tolerance: crate::estimate::DEFAULT_TOLERANCE,
+            estimate: true,
+            force: false,
+        }
+    }
+}
+
 /// A UQ method: from a validated problem to a [`Solution`].
 pub trait Method {
     /// Solves `problem`, calling `progress` from the calling thread as work completes.
@@ -66,6 +89,9 @@ pub enum MethodError {
     /// Monte Carlo.
     #[error(transparent)]
     MonteCarlo(#[from] MonteCarloError),
+    /// The integrator is unstable for the problem, or a probe trajectory failed.
+    #[error(transparent)]
+    Stability(#[from] crate::stability::StabilityError),
 }
 
 impl MethodError {
@@ -74,7 +100,11 @@ impl MethodError {
         match self {
             MethodError::Galerkin(GalerkinError::Diverged(d))
             | MethodError::Collocation(CollocationError::Diverged(d))
-            | MethodError::MonteCarlo(MonteCarloError::Diverged(d)) => Some(d),
+            | MethodError::MonteCarlo(MonteCarloError::Diverged(d))
+            | MethodError::Stability(crate::stability::StabilityError::ProbeDiverged {
+                diverged: d,
+                ..
+            }) => Some(d),
             _ => None,
         }
     }
@@ -99,6 +129,8 @@ pub struct Cost {
     /// Deterministic model runs: the nodes or samples simulated (0 for Galerkin, which solves
     /// one coupled coefficient system instead).
     pub model_evaluations: u64,
+    /// Seconds spent on the error estimate (the lower-degree run), not in the above.
+    pub estimate_seconds: f64,
 }
 
 impl Cost {
@@ -134,7 +166,9 @@ impl Exactness {
     }
 }
 
-/// An estimate of the error of the statistics, per state.
+/// An estimate of the error of the statistics, per state, judged against a tolerance relative
+/// to each state's scale. The spectral methods' estimator is in [`crate::estimate`]; Monte
+/// Carlo's is its standard errors.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ErrorEstimate {
     /// How it was estimated, e.g. `standard error`.
@@ -147,6 +181,49 @@ pub struct ErrorEstimate {
     pub std_max: Vec<f64>,
     /// Per state: the estimated error of the standard deviation at the last step.
     pub std_at_end: Vec<f64>,
+    /// Per state: the scale errors are relative to, `max_t max(|μ(t)|, σ(t))`.
+    pub scale: Vec<f64>,
+    /// Per state: `max(mean_max, std_max) / scale`.
+    pub relative_max: Vec<f64>,
+    /// The relative tolerance the estimate is judged against.
+    pub tolerance: f64,
+    /// Whether any state's relative error exceeds the tolerance.
+    pub exceeds_tolerance: bool,
+}
+
+impl ErrorEstimate {
+    /// An estimate from its parts; the relative errors and the flag are derived.
+    pub fn new(
+        estimator: String,
+        mean_max: Vec<f64>,
+        mean_at_end: Vec<f64>,
+        std_max: Vec<f64>,
+        std_at_end: Vec<f64>,
+        scale: Vec<f64>,
+        tolerance: f64,
+    ) -> Self {
+        let relative_max: Vec<f64> = (0..scale.len())
+            .map(|s| mean_max[s].max(std_max[s]) / scale[s])
+            .collect();
+        let exceeds_tolerance = relative_max.iter().any(|&r| !(r <= tolerance));
+        Self {
+            estimator,
+            mean_max,
+            mean_at_end,
+            std_max,
+            std_at_end,
+            scale,
+            relative_max,
+            tolerance,
+            exceeds_tolerance,
+        }
+    }
+    /// The states whose relative error exceeds the tolerance, by index.
+    pub fn exceeding(&self) -> Vec<usize> {
+        (0..self.relative_max.len())
+            .filter(|&s| !(self.relative_max[s] <= self.tolerance))
+            .collect()
+    }
 }
 
 /// The method and its settings, as a report shows them.
@@ -210,6 +287,8 @@ pub struct Solution {
     pub exactness: Exactness,
     /// The estimated error of the statistics, where the method has an estimate.
     pub error_estimate: Option<ErrorEstimate>,
+    /// How the degree was chosen, when [`AutoDegree`](crate::estimate::AutoDegree) chose it.
+    pub degree_choice: Option<crate::estimate::DegreeChoice>,
 }
 
 impl Solution {
@@ -224,8 +303,9 @@ impl Solution {
 /// last step (`final`: per state `[mean, std]`); the trajectories are left to tables.
 impl serde::Serialize for Solution {
     fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        let mut st = serializer.serialize_struct("Solution", 6)?;
+        let mut st = serializer.serialize_struct("Solution", 7)?;
         st.serialize_field("method", &self.method)?;
+        st.serialize_field("degree_choice", &self.degree_choice)?;
         st.serialize_field("cost", &self.cost)?;
         st.serialize_field("exactness", &self.exactness)?;
         st.serialize_field("error_estimate", &self.error_estimate)?;
@@ -240,25 +320,33 @@ impl serde::Serialize for Solution {
 }
 
 /// Intrusive stochastic Galerkin of total degree `degree`, the [`Method`] over [`Galerkin`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StochasticGalerkin {
     /// Total degree `p`.
     pub degree: usize,
     /// How the coefficient system is integrated.
     pub settings: SolverSettings,
+    /// The error estimate and its tolerance.
+    pub checks: Checks,
 }
 
 impl StochasticGalerkin {
-    /// Degree `degree`, forward Euler, every step recorded.
+    /// Degree `degree`, forward Euler, every step recorded, the default checks.
     pub fn new(degree: usize) -> Self {
         Self {
             degree,
             settings: SolverSettings::default(),
+            checks: Checks::default(),
         }
     }
     /// The same method integrating with `settings`.
     pub fn with_settings(mut self, settings: SolverSettings) -> Self {
         self.settings = settings;
+        self
+    }
+    /// The same method with `checks`.
+    pub fn with_checks(mut self, checks: Checks) -> Self {
+        self.checks = checks;
         self
     }
 }
@@ -269,8 +357,27 @@ impl Method for StochasticGalerkin {
         problem: &Problem,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<Solution, MethodError> {
+        crate::stability::check(problem, &self.settings)?;
         let gpc = Galerkin::new(problem, self.degree, self.settings)?;
         let run = gpc.run()?;
+        let statistics = run.trajectory.statistics();
+        let started = std::time::Instant::now();
+        let error_estimate = if self.checks.estimate && self.degree >= 1 {
+            let lower = Galerkin::new(problem, self.degree - 1, self.settings)?.run()?;
+            Some(crate::estimate::change_estimate(
+                &lower.trajectory.statistics(),
+                &statistics,
+                format!(
+                    "change from Galerkin degree {} to {}",
+                    self.degree - 1,
+                    self.degree
+                ),
+                self.checks.tolerance,
+            ))
+        } else {
+            None
+        };
+        let estimate_seconds = started.elapsed().as_secs_f64();
         let steps = problem.grid.steps() as u64;
         progress(Progress {
             done: steps,
@@ -290,7 +397,7 @@ impl Method for StochasticGalerkin {
                 settings: self.settings,
                 tensors: gpc.tensors().to_vec(),
             },
-            statistics: run.trajectory.statistics(),
+            statistics,
             cost: Cost {
                 offline_seconds: gpc.offline_seconds(),
                 online_seconds: run.online_seconds,
@@ -298,10 +405,12 @@ impl Method for StochasticGalerkin {
                 flops_per_sample_step: None,
                 flops_per_node_step: None,
                 model_evaluations: 0,
+                estimate_seconds,
             },
             pce: Some(run.trajectory),
             exactness,
-            error_estimate: None,
+            error_estimate,
+            degree_choice: None,
         })
     }
 }
@@ -312,25 +421,38 @@ impl Method for Collocation {
         problem: &Problem,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<Solution, MethodError> {
+        crate::stability::check(problem, &self.settings)?;
         let result = self.run(problem)?;
         let nodes = result.nodes as u64;
         progress(Progress {
             done: nodes,
             total: nodes,
         });
-        // The projection of a degree-p output is exact when the rule integrates degree 2p:
-        // n >= p + 1 Gauss points per input, or a Smolyak level >= p.
-        let rule_exact = match self.grid {
-            Grid::Tensor { points_per_dim } => points_per_dim > self.degree,
-            Grid::Smolyak { level } => level >= self.degree,
-        };
         let mut approximations = Vec::new();
-        if !rule_exact {
+        if !self.is_exact_rule() {
             approximations.push(format!(
-                "the {} does not integrate products of degree-{} basis polynomials exactly",
+                "the {} does not integrate products of degree-{} basis polynomials exactly (forced)",
                 self.grid, self.degree
             ));
         }
+        let statistics = result.pce.statistics();
+        let started = std::time::Instant::now();
+        let error_estimate = match self.lower() {
+            Some(lower) if self.checks.estimate => {
+                let coarse = lower.run(problem)?.pce.statistics();
+                Some(crate::estimate::change_estimate(
+                    &coarse,
+                    &statistics,
+                    format!(
+                        "change from collocation degree {} on the {} to degree {} on the {}",
+                        lower.degree, lower.grid, self.degree, self.grid
+                    ),
+                    self.checks.tolerance,
+                ))
+            }
+            _ => None,
+        };
+        let estimate_seconds = started.elapsed().as_secs_f64();
         Ok(Solution {
             method: MethodInfo::Collocation {
                 degree: self.degree,
@@ -339,7 +461,7 @@ impl Method for Collocation {
                 grid: self.grid,
                 nodes: result.nodes,
             },
-            statistics: result.pce.statistics(),
+            statistics,
             cost: Cost {
                 offline_seconds: 0.0,
                 online_seconds: result.wall_seconds,
@@ -347,10 +469,12 @@ impl Method for Collocation {
                 flops_per_sample_step: None,
                 flops_per_node_step: Some(result.flops_per_node_step),
                 model_evaluations: nodes,
+                estimate_seconds,
             },
             pce: Some(result.pce),
             exactness: Exactness::approximate(approximations),
-            error_estimate: None,
+            error_estimate,
+            degree_choice: None,
         })
     }
 }
@@ -361,10 +485,15 @@ impl Method for MonteCarlo {
         problem: &Problem,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<Solution, MethodError> {
+        crate::stability::check(problem, self.settings())?;
         let result = self.run(problem, &mut |done, total| {
             progress(Progress { done, total })
         })?;
-        let error_estimate = Some(standard_errors(&result.stats, result.samples));
+        let error_estimate = Some(standard_errors(
+            &result.stats,
+            result.samples,
+            self.checks().tolerance,
+        ));
         Ok(Solution {
             method: MethodInfo::MonteCarlo {
                 settings: *self.settings(),
@@ -383,6 +512,7 @@ impl Method for MonteCarlo {
                 flops_per_sample_step: Some(result.flops_per_sample_step),
                 flops_per_node_step: None,
                 model_evaluations: result.samples,
+                estimate_seconds: 0.0,
             },
             exactness: Exactness::approximate(vec![format!(
                 "sampling error of {} {} samples",
@@ -390,13 +520,14 @@ impl Method for MonteCarlo {
                 result.sampling.name()
             )]),
             error_estimate,
+            degree_choice: None,
         })
     }
 }
 
 /// Standard errors of a sample mean, `σ̂/√N`, and of a sample standard deviation,
 /// `σ̂/√(2(N−1))` (exact for normal data, the usual large-sample estimate otherwise).
-fn standard_errors(stats: &Statistics, samples: u64) -> ErrorEstimate {
+fn standard_errors(stats: &Statistics, samples: u64, tolerance: f64) -> ErrorEstimate {
     let n = samples as f64;
     let se_mean = |std: f64| std / n.sqrt();
     let se_std = |std: f64| std / (2.0 * (n - 1.0)).sqrt();
@@ -413,13 +544,15 @@ fn standard_errors(stats: &Statistics, samples: u64) -> ErrorEstimate {
     };
     let (mean_max, mean_at_end) = per_state(&se_mean);
     let (std_max, std_at_end) = per_state(&se_std);
-    ErrorEstimate {
-        estimator: "standard error".into(),
+    ErrorEstimate::new(
+        "standard error".into(),
         mean_max,
         mean_at_end,
         std_max,
         std_at_end,
-    }
+        crate::estimate::state_scales(stats),
+        tolerance,
+    )
 }
 
 #[cfg(test)]
@@ -489,12 +622,18 @@ mod tests {
     #[test]
     fn collocation_below_the_needed_rule_is_marked_approximate() {
         let problem = crate::test_models::decay_uniform();
+        let forced = Checks {
+            force: true,
+            ..Checks::default()
+        };
         let solution = Collocation::tensor(4, 3)
+            .with_checks(forced)
             .solve(&problem, &mut |_| {})
             .unwrap();
         assert!(!solution.exactness.exact);
         assert_eq!(solution.exactness.approximations.len(), 1);
         let solution = Collocation::smolyak(4, 3)
+            .with_checks(forced)
             .solve(&problem, &mut |_| {})
             .unwrap();
         assert!(!solution.exactness.exact);

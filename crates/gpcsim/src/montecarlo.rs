@@ -138,13 +138,14 @@ pub enum MonteCarloError {
 }
 
 /// A Monte Carlo configuration; build with [`MonteCarlo::new`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MonteCarlo {
     samples: u64,
     seed: u64,
     sampling: Sampling,
     chunk: usize,
     settings: SolverSettings,
+    checks: crate::method::Checks,
 }
 
 /// What a run returns.
@@ -385,7 +386,18 @@ impl MonteCarlo {
             sampling: Sampling::Random,
             chunk: Self::DEFAULT_CHUNK,
             settings: SolverSettings::default(),
+            checks: crate::method::Checks::default(),
         })
+    }
+    /// The same configuration with `checks` (the tolerance its standard errors are judged
+    /// against).
+    pub fn with_checks(mut self, checks: crate::method::Checks) -> Self {
+        self.checks = checks;
+        self
+    }
+    /// The checks.
+    pub fn checks(&self) -> &crate::method::Checks {
+        &self.checks
     }
     /// The same configuration integrating with `settings`.
     pub fn with_settings(mut self, settings: SolverSettings) -> Self {

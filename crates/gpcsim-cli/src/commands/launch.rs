@@ -22,23 +22,28 @@ use crate::{progress, summary};
 #[derive(Debug, Args)]
 pub struct LaunchArgs {
     /// Total degree of the Hermite chaos (M = (P+4)!/(4! P!) terms).
-    #[arg(long, default_value_t = 4)]
-    pub degree: usize,
-    /// Time step [s]; must divide t_end into whole steps.
-    #[arg(long)]
+    #[arg(long, default_value_t = 4, allow_negative_numbers = true)]
+    pub degree: i64,
+    /// Time step in seconds; must divide t_end into whole steps.
+    #[arg(long, allow_negative_numbers = true)]
     pub dt: Option<f64>,
-    /// End time [s].
-    #[arg(long)]
+    /// End time in seconds.
+    #[arg(long, allow_negative_numbers = true)]
     pub t_end: Option<f64>,
     /// Monte Carlo samples.
-    #[arg(long, default_value_t = 1_000_000, conflicts_with = "no_mc")]
-    pub mc: u64,
+    #[arg(
+        long,
+        default_value_t = 1_000_000,
+        conflicts_with = "no_mc",
+        allow_negative_numbers = true
+    )]
+    pub mc: i64,
     /// Skip the Monte Carlo baseline.
     #[arg(long)]
     pub no_mc: bool,
     /// Seed of the Monte Carlo streams (same seed, same numbers, on any thread count).
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
+    pub seed: i64,
     /// TOML file overriding any constant of the truck's model file by its name (and `dt`,
     /// `t_end`), and `[c]`, `[d]`, `[u1]`, `[lambda_c]` tables with `mean` and `std`; the
     /// overrides applied are recorded in summary.json.
@@ -85,9 +90,17 @@ fn truck(args: &LaunchArgs) -> anyhow::Result<gpcsim_model::Model> {
 }
 
 pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
-    if args.degree == 0 {
-        bail!("--degree must be at least 1");
+    if args.degree < 1 {
+        bail!("--degree must be at least 1, got {}", args.degree);
     }
+    if args.mc < 2 && !args.no_mc {
+        bail!("--mc must be at least 2 samples, got {}", args.mc);
+    }
+    if args.seed < 0 {
+        bail!("--seed must be 0 or more, got {}", args.seed);
+    }
+    let degree = args.degree as usize;
+    let (samples, seed) = (args.mc as u64, args.seed as u64);
     let model = truck(&args)?;
     let system = &model.system;
     let problem = model.problem();
@@ -98,16 +111,17 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
         "truck launch: {} steps of {} s, gPC degree {}{}",
         steps,
         system.grid.dt(),
-        args.degree,
+        degree,
         if args.no_mc {
             String::new()
         } else {
-            format!(", Monte Carlo {} samples", args.mc)
+            format!(", Monte Carlo {samples} samples")
         }
     );
-    let gpc = StochasticGalerkin::new(args.degree)
+    let gpc = StochasticGalerkin::new(degree)
         .with_settings(settings)
         .solve(&problem, &mut |_| {})?;
+    crate::report::warn_if_inexact(system, &gpc, "raise --degree");
     let stats = &gpc.statistics;
     let sobol = gpc
         .pce
@@ -118,8 +132,8 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
     let mc = if args.no_mc {
         None
     } else {
-        let bar = progress::bar(args.mc, "Monte Carlo");
-        let result = MonteCarlo::new(args.mc, args.seed)?
+        let bar = progress::bar(samples, "Monte Carlo");
+        let result = MonteCarlo::new(samples, seed)?
             .with_settings(settings)
             .solve(&problem, &mut |p| bar.set(p.done))?;
         bar.finish();
@@ -158,7 +172,7 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
     }
     let results = StudyResults {
         system,
-        primary_label: format!("gPC p={}", args.degree),
+        primary_label: format!("gPC p={degree}"),
         primary: stats,
         sobol: Some(&sobol),
         baseline: mc.as_ref().map(|m| &m.statistics),
@@ -175,6 +189,9 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
             name.to_string(),
             format!("{:.6}", stats.mean(last, s)),
             format!("{:.6}", stats.std(last, s)),
+            gpc.error_estimate
+                .as_ref()
+                .map_or("-".to_string(), |e| format!("{:.1e}", e.relative_max[s])),
         ];
         if let Some(mc) = &mc {
             let (mean, std) = mc.at_end(s);
@@ -193,12 +210,13 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
             "state",
             "gPC mean",
             "gPC std",
+            "gPC est. rel. error",
             "MC mean",
             "MC std",
             "discrepancy %",
         ]
     } else {
-        vec!["state", "gPC mean", "gPC std"]
+        vec!["state", "gPC mean", "gPC std", "gPC est. rel. error"]
     };
     crate::output::outln!("at t = {} s:", system.grid.t_end());
     crate::output::out!("{}", gpcsim_report::table::format_table(&header, &rows));

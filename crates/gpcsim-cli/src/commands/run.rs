@@ -3,12 +3,13 @@
 use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use gpcsim::collocation::{Collocation, Grid};
-use gpcsim::method::{Method, StochasticGalerkin};
+use gpcsim::estimate::{AutoDegree, Spectral};
+use gpcsim::method::{Checks, Method, StochasticGalerkin};
 use gpcsim::montecarlo::{MonteCarlo, Sampling};
 use gpcsim_report::study::{self, StudyResults};
 use std::path::PathBuf;
 
-use crate::{progress, summary};
+use crate::{progress, report, summary};
 
 /// Any model file, by Galerkin, collocation or Monte Carlo.
 ///
@@ -27,27 +28,58 @@ pub struct RunArgs {
     pub model: PathBuf,
     #[arg(long, value_enum, default_value_t = MethodName::Galerkin)]
     pub method: MethodName,
-    /// Total degree of the chaos (galerkin, collocation).
-    #[arg(long, default_value_t = 3)]
-    pub degree: usize,
+    /// Total degree of the chaos (galerkin, collocation): a number, or auto (the default), the
+    /// smallest degree whose error estimate meets --tolerance.
+    #[arg(long, allow_negative_numbers = true)]
+    pub degree: Option<DegreeArg>,
+    /// Relative tolerance of the error estimate (to each state's scale): auto degree aims at it,
+    /// and every result whose estimate exceeds it gets a warning and a flag in summary.json.
+    #[arg(long, default_value_t = gpcsim::estimate::DEFAULT_TOLERANCE, allow_negative_numbers = true)]
+    pub tolerance: f64,
     /// Collocation: Gauss points per input (default degree + 1).
-    #[arg(long)]
-    pub points: Option<usize>,
+    #[arg(long, conflicts_with = "smolyak", allow_negative_numbers = true)]
+    pub points: Option<i64>,
     /// Collocation: use a Smolyak sparse grid of this level instead of the tensor rule.
+    #[arg(long, allow_negative_numbers = true)]
+    pub smolyak: Option<i64>,
+    /// Collocation: run a grid below what the degree needs anyway (the result is marked inexact).
     #[arg(long)]
-    pub smolyak: Option<usize>,
-    /// Monte Carlo samples.
-    #[arg(long, default_value_t = 100_000)]
-    pub samples: u64,
-    /// Monte Carlo seed.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
+    pub force: bool,
+    /// Monte Carlo samples (default 100000).
+    #[arg(long, allow_negative_numbers = true)]
+    pub samples: Option<i64>,
+    /// Monte Carlo seed (default 1).
+    #[arg(long, allow_negative_numbers = true)]
+    pub seed: Option<i64>,
     /// Monte Carlo with scrambled Sobol' points instead of pseudo-random ones.
     #[arg(long)]
     pub qmc: bool,
     /// Output directory (default gpcsim-out/<model name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
+}
+
+/// `--degree`: a number or `auto`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DegreeArg {
+    /// The smallest degree that meets the tolerance.
+    Auto,
+    /// This degree.
+    Fixed(usize),
+}
+
+impl std::str::FromStr for DegreeArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "auto" {
+            return Ok(DegreeArg::Auto);
+        }
+        match s.parse::<i64>() {
+            Ok(p) if p >= 1 => Ok(DegreeArg::Fixed(p as usize)),
+            Ok(p) => Err(format!("the degree must be at least 1, got {p}")),
+            Err(_) => Err(format!("expected a degree (1, 2, ...) or auto, got {s:?}")),
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -57,7 +89,101 @@ pub enum MethodName {
     Mc,
 }
 
+impl MethodName {
+    fn name(self) -> &'static str {
+        match self {
+            MethodName::Galerkin => "galerkin",
+            MethodName::Collocation => "collocation",
+            MethodName::Mc => "mc",
+        }
+    }
+}
+
+/// Refuses the options that do not apply to the chosen method, and values out of range.
+fn check_options(args: &RunArgs) -> anyhow::Result<()> {
+    let method = args.method.name();
+    let not_for = |option: &str, applies: &str| {
+        anyhow::anyhow!("{option} does not apply to --method {method} (only to {applies})")
+    };
+    if args.method == MethodName::Mc && args.degree.is_some() {
+        return Err(not_for("--degree", "galerkin and collocation"));
+    }
+    if args.method != MethodName::Collocation {
+        if args.points.is_some() {
+            return Err(not_for("--points", "collocation"));
+        }
+        if args.smolyak.is_some() {
+            return Err(not_for("--smolyak", "collocation"));
+        }
+        if args.force {
+            return Err(not_for("--force", "collocation"));
+        }
+    }
+    if args.method != MethodName::Mc {
+        if args.samples.is_some() {
+            return Err(not_for("--samples", "mc"));
+        }
+        if args.seed.is_some() {
+            return Err(not_for("--seed", "mc"));
+        }
+        if args.qmc {
+            return Err(not_for("--qmc", "mc"));
+        }
+    }
+    if !(args.tolerance.is_finite() && args.tolerance > 0.0) {
+        bail!(
+            "--tolerance must be a positive number, got {}",
+            args.tolerance
+        );
+    }
+    if let Some(p) = args.points
+        && p < 1
+    {
+        bail!("--points must be at least 1, got {p}");
+    }
+    if let Some(l) = args.smolyak
+        && l < 0
+    {
+        bail!("--smolyak must be a level of 0 or more, got {l}");
+    }
+    if let Some(n) = args.samples
+        && n < 2
+    {
+        bail!("--samples must be at least 2, got {n}");
+    }
+    if let Some(s) = args.seed
+        && s < 0
+    {
+        bail!("--seed must be 0 or more, got {s}");
+    }
+    if args.degree.is_none_or(|d| d == DegreeArg::Auto)
+        && (args.points.is_some() || args.smolyak.is_some())
+    {
+        bail!(
+            "--points and --smolyak need a fixed --degree (with --degree auto the grid grows with the degree: p + 1 points per input)"
+        );
+    }
+    Ok(())
+}
+
+/// The engine's refusal of an inexact collocation grid, with the options that fix it.
+fn with_hint(error: gpcsim::method::MethodError) -> anyhow::Error {
+    use gpcsim::collocation::CollocationError;
+    use gpcsim::method::MethodError;
+    let hint = match &error {
+        MethodError::Collocation(CollocationError::TooFewPoints { needed, .. }) => {
+            format!("use --points {needed} or more, or --force to run it marked inexact")
+        }
+        MethodError::Collocation(CollocationError::SmolyakLevelTooLow { degree, .. }) => {
+            format!("use --smolyak {degree} or more, or --force to run it marked inexact")
+        }
+        _ => return error.into(),
+    };
+    anyhow::anyhow!("{error}; {hint}")
+}
+
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
+    check_options(&args)?;
     let model = gpcsim_model::load(&args.model)?;
     let system = &model.system;
     let problem = model.problem();
@@ -66,31 +192,58 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("gpcsim-out").join(&model.name));
-    if args.method != MethodName::Mc && args.degree == 0 {
-        bail!("--degree must be at least 1");
-    }
-    let (method, label): (Box<dyn Method>, String) = match args.method {
-        MethodName::Galerkin => (
-            Box::new(StochasticGalerkin::new(args.degree).with_settings(settings)),
-            format!("Galerkin p={}", args.degree),
+    let checks = Checks {
+        tolerance: args.tolerance,
+        estimate: true,
+        force: args.force,
+    };
+    let degree = args.degree.unwrap_or(DegreeArg::Auto);
+    let samples = args.samples.unwrap_or(100_000) as u64;
+    let (method, label): (Box<dyn Method>, String) = match (args.method, degree) {
+        (MethodName::Galerkin, DegreeArg::Auto) => (
+            Box::new(AutoDegree {
+                settings,
+                checks,
+                ..AutoDegree::new(Spectral::Galerkin)
+            }),
+            "Galerkin".to_string(),
         ),
-        MethodName::Collocation => {
+        (MethodName::Collocation, DegreeArg::Auto) => (
+            Box::new(AutoDegree {
+                settings,
+                checks,
+                ..AutoDegree::new(Spectral::CollocationTensor)
+            }),
+            "collocation".to_string(),
+        ),
+        (MethodName::Galerkin, DegreeArg::Fixed(p)) => (
+            Box::new(
+                StochasticGalerkin::new(p)
+                    .with_settings(settings)
+                    .with_checks(checks),
+            ),
+            format!("Galerkin p={p}"),
+        ),
+        (MethodName::Collocation, DegreeArg::Fixed(p)) => {
             let grid = match args.smolyak {
-                Some(level) => Grid::Smolyak { level },
+                Some(level) => Grid::Smolyak {
+                    level: level as usize,
+                },
                 None => Grid::Tensor {
-                    points_per_dim: args.points.unwrap_or(args.degree + 1),
+                    points_per_dim: args.points.map_or(p + 1, |n| n as usize),
                 },
             };
             (
                 Box::new(Collocation {
-                    degree: args.degree,
+                    degree: p,
                     grid,
                     settings,
+                    checks,
                 }),
-                format!("collocation p={}", args.degree),
+                format!("collocation p={p}"),
             )
         }
-        MethodName::Mc => {
+        (MethodName::Mc, _) => {
             let sampling = if args.qmc {
                 Sampling::Qmc
             } else {
@@ -98,33 +251,53 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             };
             (
                 Box::new(
-                    MonteCarlo::new(args.samples, args.seed)?
+                    MonteCarlo::new(samples, args.seed.unwrap_or(1) as u64)?
                         .with_sampling(sampling)
-                        .with_settings(settings),
+                        .with_settings(settings)
+                        .with_checks(checks),
                 ),
-                format!("{} N={}", if args.qmc { "QMC" } else { "MC" }, args.samples),
+                format!("{} N={samples}", if args.qmc { "QMC" } else { "MC" }),
             )
         }
     };
     let bar = progress::bar(
         if args.method == MethodName::Mc {
-            args.samples
+            samples
         } else {
             0
         },
         "Monte Carlo",
     );
-    let solution = method.solve(&problem, &mut |p| bar.set(p.done))?;
+    let solution = method
+        .solve(&problem, &mut |p| bar.set(p.done))
+        .map_err(with_hint)?;
     bar.finish();
-    for approximation in &solution.exactness.approximations {
-        if args.method != MethodName::Mc {
+    if args.method != MethodName::Mc {
+        for approximation in &solution.exactness.approximations {
             eprintln!("note: approximate: {approximation}");
         }
     }
+    let label = match &solution.degree_choice {
+        Some(choice) => {
+            eprintln!(
+                "degree auto: chose degree {} ({})",
+                choice.degree, choice.reason
+            );
+            format!("{label} p={}", choice.degree)
+        }
+        None => label,
+    };
+    report::warn_if_inexact(system, &solution, "raise --degree, or use --degree auto");
     let stats = &solution.statistics;
     let mut summary = summary::problem(system, Some(&args.model));
     summary["solution"] = serde_json::to_value(&solution)?;
     summary["at_t_end"] = summary::at_t_end(system, stats);
+    summary["error_exceeds_tolerance"] = serde_json::json!(
+        solution
+            .error_estimate
+            .as_ref()
+            .is_some_and(|e| e.exceeds_tolerance)
+    );
     let sobol = solution.pce.as_ref().map(|p| p.sobol_trajectory());
     let results = StudyResults {
         system,
@@ -136,24 +309,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     };
     let written = study::write_all(&out, &results, &summary)
         .with_context(|| format!("writing outputs of {}", model.name))?;
-    let last = stats.len() - 1;
-    let rows: Vec<Vec<String>> = system
-        .state_names()
-        .iter()
-        .enumerate()
-        .map(|(s, n)| {
-            vec![
-                n.to_string(),
-                format!("{:.6e}", stats.mean(last, s)),
-                format!("{:.6e}", stats.std(last, s)),
-            ]
-        })
-        .collect();
     crate::output::outln!("{} at t = {} s:", model.name, system.grid.t_end());
-    crate::output::out!(
-        "{}",
-        gpcsim_report::table::format_table(&["state", "mean", "std"], &rows)
-    );
+    crate::output::out!("{}", report::final_table(system, &solution));
     crate::output::outln!("wrote {} files to {}", written.len(), out.display());
     Ok(())
 }
