@@ -205,7 +205,8 @@ impl ErrorEstimate {
         let relative_max: Vec<f64> = (0..scale.len())
             .map(|s| mean_max[s].max(std_max[s]) / scale[s])
             .collect();
-        let exceeds_tolerance = relative_max.iter().any(|&r| !(r <= tolerance));
+        // NaN (an undefined estimate) counts as exceeding.
+        let exceeds_tolerance = relative_max.iter().any(|&r| r.is_nan() || r > tolerance);
         Self {
             estimator,
             mean_max,
@@ -221,7 +222,7 @@ impl ErrorEstimate {
     /// The states whose relative error exceeds the tolerance, by index.
     pub fn exceeding(&self) -> Vec<usize> {
         (0..self.relative_max.len())
-            .filter(|&s| !(self.relative_max[s] <= self.tolerance))
+            .filter(|&s| self.relative_max[s].is_nan() || self.relative_max[s] > self.tolerance)
             .collect()
     }
 }
