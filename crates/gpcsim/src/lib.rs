@@ -43,6 +43,7 @@
 pub mod basis;
 pub mod collocation;
 pub mod convergence;
+pub mod diagnose;
 pub mod distribution;
 pub mod estimate;
 pub mod family;

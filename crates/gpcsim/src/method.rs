@@ -92,6 +92,113 @@ pub enum MethodError {
     /// The integrator is unstable for the problem, or a probe trajectory failed.
     #[error(transparent)]
     Stability(#[from] crate::stability::StabilityError),
+    /// A term of the rates returned a non-finite value from finite arguments at a node or
+    /// sample (found when a run became non-finite).
+    #[error(transparent)]
+    Domain(Box<crate::diagnose::DomainError>),
+    /// A statistic is not finite although every state stayed finite (e.g. a variance that
+    /// overflows).
+    #[error(
+        "the {what} of state {state} is not finite at step {step} (t = {time}) although every simulated state is: the statistic overflows"
+    )]
+    NonFiniteStatistic {
+        /// `mean` or `standard deviation`.
+        what: &'static str,
+        /// The state.
+        state: String,
+        /// The recorded step's index among the recorded steps.
+        step: usize,
+        /// Its time.
+        time: f64,
+    },
+    /// The outputs the run would keep in memory are too large.
+    #[error(
+        "the run would keep {recorded} recorded steps x {per_step} values = {gib:.1} GiB in memory (limit {limit_gib:.1} GiB): record fewer steps (record_every) or shorten t_end"
+    )]
+    OutputTooLarge {
+        /// Recorded steps.
+        recorded: usize,
+        /// Values kept per recorded step.
+        per_step: u128,
+        /// The estimate, GiB.
+        gib: f64,
+        /// The limit, GiB.
+        limit_gib: f64,
+    },
+}
+
+/// The most memory a run may plan for its recorded outputs.
+pub const OUTPUT_BYTE_LIMIT: u128 = 4 << 30;
+
+/// Refuses a run whose recorded outputs (`values_per_step` f64 per recorded step) would exceed
+/// [`OUTPUT_BYTE_LIMIT`], before anything is allocated.
+pub fn check_output_size(
+    problem: &Problem,
+    settings: &SolverSettings,
+    values_per_step: u128,
+) -> Result<(), MethodError> {
+    let recorded = settings.recorded_len(problem.grid.steps());
+    let bytes = (recorded as u128)
+        .saturating_mul(values_per_step)
+        .saturating_mul(8);
+    if bytes > OUTPUT_BYTE_LIMIT {
+        let gib = |b: u128| b as f64 / f64::from(1u32 << 30);
+        return Err(MethodError::OutputTooLarge {
+            recorded,
+            per_step: values_per_step,
+            gib: gib(bytes),
+            limit_gib: gib(OUTPUT_BYTE_LIMIT),
+        });
+    }
+    Ok(())
+}
+
+/// Turns a divergence at a node or sample into the domain error behind it, where there is
+/// one, and refuses statistics that overflowed.
+fn finish(
+    result: Result<Solution, MethodError>,
+    problem: &Problem,
+    settings: &SolverSettings,
+) -> Result<Solution, MethodError> {
+    use crate::integrate::Run;
+    match result {
+        Ok(solution) => {
+            let stats = &solution.statistics;
+            for r in 0..stats.len() {
+                for s in 0..stats.states {
+                    let (mean, std) = (stats.mean(r, s), stats.std(r, s));
+                    if !mean.is_finite() || !std.is_finite() {
+                        return Err(MethodError::NonFiniteStatistic {
+                            what: if mean.is_finite() {
+                                "standard deviation"
+                            } else {
+                                "mean"
+                            },
+                            state: problem.states[s].name.clone(),
+                            step: r,
+                            time: stats.times[r],
+                        });
+                    }
+                }
+            }
+            Ok(solution)
+        }
+        Err(e) => {
+            let inputs = match e.diverged().map(|d| (&d.run, d.step)) {
+                Some((Run::Node { inputs, .. } | Run::Sample { inputs, .. }, step)) => {
+                    Some((inputs.iter().map(|&(_, v)| v).collect::<Vec<f64>>(), step))
+                }
+                _ => None,
+            };
+            if let Some((values, step)) = inputs
+                && let Some(domain) =
+                    crate::diagnose::domain_error(problem, settings, &values, step)
+            {
+                return Err(MethodError::Domain(Box::new(domain)));
+            }
+            Err(e)
+        }
+    }
 }
 
 impl MethodError {
@@ -358,6 +465,20 @@ impl Method for StochasticGalerkin {
         problem: &Problem,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<Solution, MethodError> {
+        let result = self.solve_unchecked(problem, progress);
+        finish(result, problem, &self.settings)
+    }
+}
+
+impl StochasticGalerkin {
+    fn solve_unchecked(
+        &self,
+        problem: &Problem,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<Solution, MethodError> {
+        let terms = crate::basis::total_degree_size(problem.inputs.len(), self.degree);
+        let n = (problem.states.len() + problem.inputs.len()) as u128;
+        check_output_size(problem, &self.settings, n.saturating_mul(terms + 4))?;
         crate::stability::check(problem, &self.settings)?;
         let gpc = Galerkin::new(problem, self.degree, self.settings)?;
         let run = gpc.run()?;
@@ -422,6 +543,26 @@ impl Method for Collocation {
         problem: &Problem,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<Solution, MethodError> {
+        let result = self.solve_unchecked(problem, progress);
+        finish(result, problem, &self.settings)
+    }
+}
+
+impl Collocation {
+    fn solve_unchecked(
+        &self,
+        problem: &Problem,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<Solution, MethodError> {
+        let terms = crate::basis::total_degree_size(problem.inputs.len(), self.degree);
+        let threads = rayon::current_num_threads() as u128;
+        let n = (problem.states.len() + problem.inputs.len()) as u128;
+        // The coefficient shares of a wave of chunks, the total, and the statistics.
+        check_output_size(
+            problem,
+            &self.settings,
+            n.saturating_mul(terms.saturating_mul(2 * threads + 2) + 4),
+        )?;
         crate::stability::check(problem, &self.settings)?;
         let result = self.run(problem)?;
         let nodes = result.nodes as u64;
@@ -486,6 +627,21 @@ impl Method for MonteCarlo {
         problem: &Problem,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<Solution, MethodError> {
+        let result = self.solve_unchecked(problem, progress);
+        finish(result, problem, self.settings())
+    }
+}
+
+impl MonteCarlo {
+    fn solve_unchecked(
+        &self,
+        problem: &Problem,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<Solution, MethodError> {
+        // The moments of a wave of chunks (count, mean, M2), the total, and the statistics.
+        let per_step = (problem.states.len() as u128)
+            .saturating_mul(3 * (crate::montecarlo::WAVE as u128 + 1) + 2);
+        check_output_size(problem, self.settings(), per_step)?;
         crate::stability::check(problem, self.settings())?;
         let result = self.run(problem, &mut |done, total| {
             progress(Progress { done, total })

@@ -135,6 +135,9 @@ pub enum StabilityError {
     /// The integrator amplifies a damped mode.
     #[error(transparent)]
     Unstable(Box<Unstable>),
+    /// A term of the rates is not finite at a probe (a division by zero, ...).
+    #[error(transparent)]
+    Domain(Box<crate::diagnose::DomainError>),
     /// A probe trajectory itself became non-finite.
     #[error("the stability probe at {inputs}: {diverged}")]
     ProbeDiverged {
@@ -266,6 +269,11 @@ pub fn check(
         let trajectory = match simulate_one(problem, &probe_settings, u) {
             Ok(tr) => tr,
             Err(SimulateError::Diverged(diverged)) => {
+                if let Some(e) =
+                    crate::diagnose::domain_error(problem, &probe_settings, u, diverged.step)
+                {
+                    return Err(StabilityError::Domain(Box::new(e)));
+                }
                 return Err(StabilityError::ProbeDiverged {
                     inputs: describe(),
                     diverged,

@@ -288,6 +288,14 @@ pub enum TimeGridError {
         /// `t_end / dt`.
         ratio: f64,
     },
+    /// More steps than any run may take.
+    #[error("t_end / dt = {steps:.3e} steps, above the limit of {max} steps: use a larger dt")]
+    TooManySteps {
+        /// The number of steps asked for.
+        steps: f64,
+        /// The limit, [`TimeGrid::MAX_STEPS`].
+        max: usize,
+    },
 }
 
 /// A fixed time grid `t_k = k Δt`, k = 0, 1, …, n (n steps).
@@ -307,6 +315,9 @@ pub struct TimeGrid {
 }
 
 impl TimeGrid {
+    /// The most steps a grid may have (10⁹: over an hour of the cheapest kernel).
+    pub const MAX_STEPS: usize = 1_000_000_000;
+
     /// A grid from `t_end` and `dt` (in the same time unit); `t_end/dt` must be a whole number
     /// (to [`WHOLE_STEPS`](crate::tolerance::WHOLE_STEPS) = 1e-9 relative).
     ///
@@ -323,6 +334,12 @@ impl TimeGrid {
             return Err(TimeGridError::NonPositiveEnd { t_end });
         }
         let ratio = t_end / dt;
+        if !(ratio <= Self::MAX_STEPS as f64) {
+            return Err(TimeGridError::TooManySteps {
+                steps: ratio,
+                max: Self::MAX_STEPS,
+            });
+        }
         let steps = ratio.round();
         if (ratio - steps).abs() > crate::tolerance::WHOLE_STEPS * ratio.max(1.0) || steps < 1.0 {
             return Err(TimeGridError::NotWholeSteps { dt, t_end, ratio });

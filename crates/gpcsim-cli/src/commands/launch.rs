@@ -107,6 +107,9 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
     let mut settings = model.settings;
     settings.integrator = args.integrator.into();
     let steps = system.grid.steps();
+    let gpc = StochasticGalerkin::new(degree)
+        .with_settings(settings)
+        .solve(&problem, &mut |_| {})?;
     eprintln!(
         "truck launch: {} steps of {} s, gPC degree {}{}",
         steps,
@@ -118,9 +121,6 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
             format!(", Monte Carlo {samples} samples")
         }
     );
-    let gpc = StochasticGalerkin::new(degree)
-        .with_settings(settings)
-        .solve(&problem, &mut |_| {})?;
     crate::report::warn_if_inexact(system, &gpc, "raise --degree");
     let stats = &gpc.statistics;
     let sobol = gpc
