@@ -79,12 +79,7 @@ pub fn figure(system: &System, result: &ConvergenceResult, axis: CostAxis) -> Fi
             "RMSE of the mean against wall time per time step",
         ),
     };
-    let mut fig = Figure::new(
-        format!("{}: {title}", system.name),
-        if n > 1 { 1200 } else { 700 },
-        (450 * n.div_ceil(2)) as u32,
-    )
-    .with_columns(if n > 1 { 2 } else { 1 });
+    let mut fig = super::state_grid(format!("{}: {title}", system.name), n, 450);
     for state in &system.states {
         let cost = |r: &gpcsim::convergence::ConvergenceRow| match axis {
             CostAxis::Flops => r.flops_per_step as f64,
