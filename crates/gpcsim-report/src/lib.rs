@@ -25,4 +25,4 @@ pub mod study;
 pub mod table;
 
 pub use error::{Axis, ImageFormat, ReportError, Result};
-pub use figure::{Color, Figure, Panel, Scale, Series};
+pub use figure::{Color, Figure, LineStyle, Panel, Scale, Series};

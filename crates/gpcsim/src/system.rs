@@ -334,7 +334,7 @@ impl TimeGrid {
             return Err(TimeGridError::NonPositiveEnd { t_end });
         }
         let ratio = t_end / dt;
-        if !(ratio <= Self::MAX_STEPS as f64) {
+        if ratio.is_nan() || ratio > Self::MAX_STEPS as f64 {
             return Err(TimeGridError::TooManySteps {
                 steps: ratio,
                 max: Self::MAX_STEPS,
