@@ -28,7 +28,12 @@
 //! **Non-polynomial terms** (exp, division by an uncertain quantity, ...) are projected
 //! pseudo-spectrally at each evaluation on a tensor Gauss rule of 2p + 1 points per input (or
 //! p + 1 where that rule would exceed [`Galerkin::PROJECTION_PREFERRED`] nodes): this is
-//! approximate (aliasing and truncation), unlike everything above.
+//! approximate (aliasing and truncation), unlike everything above. Either rule meets the
+//! exactness the projection needs — `p + 1` Gauss points integrate the product of two degree-`p`
+//! expansions exactly (degree `2p + 1` per input), as collocation's minimum — so no rule below
+//! it is ever used; rules above [`Galerkin::PROJECTION_LIMIT`] nodes are refused. The error of
+//! the approximation is what the error estimate of
+//! [`StochasticGalerkin`](crate::method::StochasticGalerkin) measures.
 //!
 //! The [crate-level example](crate) shows the offline/online use; [`Galerkin::run`] is the
 //! whole simulation in one call.
