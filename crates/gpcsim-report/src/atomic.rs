@@ -14,6 +14,10 @@
 //!   libraries that insist on writing to a path themselves.
 //!
 //! Parent directories of the final path are created as needed.
+//!
+//! These guarantees are per file. For a whole run's output, write into the staging
+//! directory of a [`crate::outdir::OutputDir`], which publishes all files at once; a
+//! temporary file left by a killed process is removed by the next claim of that directory.
 
 use std::ffi::{OsStr, OsString};
 use std::fs::File;
@@ -58,6 +62,29 @@ fn prepare_temp_path(path: &Path, extension: Option<&OsStr>) -> Result<PathBuf> 
         Some(dir) => dir.join(temp_name),
         None => PathBuf::from(temp_name),
     })
+}
+
+/// Whether `name` is a temporary file name of this module (`.{name}.tmp-{pid}-{n}`, optionally
+/// followed by `.{extension}`): such a file is never part of a finished output, and one left
+/// behind belongs to a process that died while writing.
+pub(crate) fn is_temp_file_name(name: &OsStr) -> bool {
+    let Some(name) = name.to_str() else {
+        return false;
+    };
+    let Some(rest) = name.strip_prefix('.') else {
+        return false;
+    };
+    let Some(at) = rest.rfind(".tmp-") else {
+        return false;
+    };
+    if at == 0 {
+        return false;
+    }
+    let ids = &rest[at + ".tmp-".len()..];
+    let ids = ids.split_once('.').map_or(ids, |(ids, _extension)| ids);
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    ids.split_once('-')
+        .is_some_and(|(pid, n)| digits(pid) && digits(n))
 }
 
 /// Renames `temp` to `path`, removing `temp` if that fails.
@@ -348,6 +375,33 @@ pub(crate) mod tests {
         assert!(!failing.exists());
         assert_eq!(dir_entries(&dir), vec!["img.png"]);
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn temp_file_names_are_recognised() {
+        for (path, ext) in [
+            ("d/stats.csv", None),
+            ("d/fig.v2.png", Some("png")),
+            ("x", None),
+        ] {
+            let temp = prepare_temp_path(Path::new(path), ext.map(OsStr::new)).expect("temp");
+            assert!(
+                is_temp_file_name(temp.file_name().expect("name")),
+                "{temp:?}"
+            );
+        }
+        for name in [
+            "stats.csv",
+            ".stats.csv",
+            ".stats.csv.tmp-",
+            ".stats.csv.tmp-12",
+            ".stats.csv.tmp-12-",
+            ".stats.csv.tmp-a-1",
+            "stats.csv.tmp-1-2",
+            "..tmp-1-2",
+        ] {
+            assert!(!is_temp_file_name(OsStr::new(name)), "{name}");
+        }
     }
 
     #[test]

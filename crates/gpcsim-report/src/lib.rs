@@ -6,6 +6,9 @@
 //! * [`csv`]: streaming CSV files ([`csv::CsvOut`]), CSV to any writer
 //!   ([`csv::write_csv_to`]) and exact float formatting ([`csv::format_f64`]).
 //! * [`json`]: pretty-printed JSON files ([`json::write_json_atomic`]).
+//! * [`outdir`]: a run owns its output directory ([`outdir::OutputDir`]): claimed and
+//!   locked before computing, written in a staging directory, swapped in whole with a
+//!   `manifest.json` on commit.
 //! * [`figure`]: declarative multi-panel figures rendered to SVG and PNG
 //!   ([`figure::Figure::save`]).
 //! * [`table`]: aligned terminal tables ([`table::format_table`]).
@@ -21,6 +24,7 @@ pub mod csv;
 mod error;
 pub mod figure;
 pub mod json;
+pub mod outdir;
 pub mod study;
 pub mod table;
 

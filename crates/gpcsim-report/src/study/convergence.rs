@@ -7,13 +7,22 @@ use gpcsim::convergence::{ConvergenceResult, Method};
 use gpcsim::system::System;
 use std::path::{Path, PathBuf};
 
-/// Writes the study's table, summary and figures into `dir`; returns the paths written.
+/// Writes the study's table, summary and figures into the staging directory of `out`
+/// ([`OutputDir::path`](crate::outdir::OutputDir::path)); returns the written files relative
+/// to the output directory, to pass to
+/// [`OutputDir::commit`](crate::outdir::OutputDir::commit).
+///
+/// # Errors
+///
+/// The first error of the CSV, JSON or figure writers.
 pub fn write_all(
-    dir: &Path,
+    out: &crate::outdir::OutputDir,
     system: &System,
     result: &ConvergenceResult,
     summary: &serde_json::Value,
 ) -> Result<Vec<PathBuf>> {
+    let dir = out.path();
+    // The staging directory exists; this only matters if something removed it meanwhile.
     std::fs::create_dir_all(dir).map_err(|source| ReportError::Io {
         path: dir.to_path_buf(),
         source,
@@ -23,7 +32,7 @@ pub fn write_all(
     written.push(dir.join("convergence.json"));
     written.extend(figure(system, result, CostAxis::Flops).save(&dir.join("rmse_vs_flops"))?);
     written.extend(figure(system, result, CostAxis::Wall).save(&dir.join("rmse_vs_wall"))?);
-    Ok(written)
+    out.relative_all(written)
 }
 
 /// `convergence.csv`: `method,size,state,rmse_mean,rmse_std,flops_per_step,wall_s_per_step,equivalent_mc_samples`.

@@ -265,12 +265,23 @@ pub fn sobol_figure(system: &System, sobol: &SobolTrajectory) -> Figure {
     fig
 }
 
-/// Writes every table and figure of a study into `dir`; returns the paths written.
+/// Writes every table and figure of a study into the staging directory of `out`
+/// ([`OutputDir::path`](crate::outdir::OutputDir::path)); returns the written files relative
+/// to the output directory (`stats.csv`, `sobol.csv`, ...), to pass to
+/// [`OutputDir::commit`](crate::outdir::OutputDir::commit). Only what this run computed is
+/// written: `sobol.csv` only with Sobol' indices, `mc_stats.csv` and `discrepancy.*` only with a
+/// baseline; committing removes any such file of an earlier run.
+///
+/// # Errors
+///
+/// The first error of the CSV, JSON or figure writers.
 pub fn write_all(
-    dir: &Path,
+    out: &crate::outdir::OutputDir,
     results: &StudyResults,
     summary: &serde_json::Value,
 ) -> Result<Vec<PathBuf>> {
+    let dir = out.path();
+    // The staging directory exists; this only matters if something removed it meanwhile.
     std::fs::create_dir_all(dir).map_err(|source| ReportError::Io {
         path: dir.to_path_buf(),
         source,
@@ -302,5 +313,5 @@ pub fn write_all(
     if let Some(sobol) = results.sobol {
         written.extend(sobol_figure(system, sobol).save(&dir.join("sobol_total"))?);
     }
-    Ok(written)
+    out.relative_all(written)
 }
