@@ -3,6 +3,7 @@
 
 mod commands;
 mod output;
+mod outputs;
 mod progress;
 mod report;
 mod summary;

@@ -193,7 +193,7 @@ fn unstable_steps_and_domain_errors_are_errors_naming_the_cause() {
             "--method",
             method,
             "--out",
-            dir.to_str().unwrap(),
+            dir.join("out").to_str().unwrap(),
         ]);
         assert_refused(&o, &["unstable", "state y", "use dt <="]);
     }
@@ -209,7 +209,7 @@ fn unstable_steps_and_domain_errors_are_errors_naming_the_cause() {
             "--method",
             method,
             "--out",
-            dir.to_str().unwrap(),
+            dir.join("out").to_str().unwrap(),
         ]);
         assert_refused(&o, &["domain error", "k = 0"]);
     }
@@ -302,4 +302,41 @@ fn oversized_runs_are_refused_before_they_start() {
             started.elapsed()
         );
     }
+}
+
+#[test]
+fn a_run_owns_its_output_directory() {
+    let dir = temp_dir("owned");
+    let model = models().join("decay-uniform.toml");
+    let model = model.to_str().unwrap();
+    let out = dir.to_str().unwrap();
+    let o = gpcsim(&["run", model, "--degree", "2", "--out", out]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(dir.join("sobol.csv").exists() && dir.join("manifest.json").exists());
+    // A Monte Carlo run into the same directory leaves no Sobol' table of the earlier run.
+    let o = gpcsim(&[
+        "run",
+        model,
+        "--method",
+        "mc",
+        "--samples",
+        "500",
+        "--out",
+        out,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!dir.join("sobol.csv").exists(), "stale sobol.csv");
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap();
+    let listed = manifest["files"].as_array().unwrap().len();
+    let present = std::fs::read_dir(&dir).unwrap().count();
+    assert_eq!(listed + 1, present, "{manifest}"); // the manifest itself is not listed
+    // An unusable output is refused before anything is computed.
+    let started = Instant::now();
+    assert_refused(
+        &gpcsim(&["launch", "--out", "/dev/null"]),
+        &["/dev/null", "must be a directory"],
+    );
+    assert!(started.elapsed() < Duration::from_secs(2));
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -70,6 +70,7 @@ pub fn run(args: ConvergenceArgs) -> anyhow::Result<()> {
             args.reference_degree
         );
     }
+    let out_dir = crate::outputs::claim_with_summary(&out, "convergence.json")?;
     let result = gpcsim::convergence::run(&model.problem(), &config, &mut |s| {
         eprintln!("convergence: {s}")
     })?;
@@ -83,7 +84,8 @@ pub fn run(args: ConvergenceArgs) -> anyhow::Result<()> {
         "rows": result.rows,
         "equivalences": result.equivalences,
     });
-    let written = gpcsim_report::study::convergence::write_all(&out, system, &result, &summary)?;
+    let files = gpcsim_report::study::convergence::write_all(&out_dir, system, &result, &summary)?;
+    let written = out_dir.commit(&files)?;
 
     let mut rows = Vec::new();
     for e in &result.equivalences {

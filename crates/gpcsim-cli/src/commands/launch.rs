@@ -102,6 +102,9 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
     let degree = args.degree as usize;
     let (samples, seed) = (args.mc as u64, args.seed as u64);
     let model = truck(&args)?;
+    // The output directory is claimed, and the figures checked, before anything is computed.
+    study::validate_figures(&model.system, !args.no_mc, true)?;
+    let out_dir = crate::outputs::claim(&args.out)?;
     let system = &model.system;
     let problem = model.problem();
     let mut settings = model.settings;
@@ -180,7 +183,8 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
             format!("MC N={}", m.cost.model_evaluations)
         }),
     };
-    let written = study::write_all(&args.out, &results, &summary)?;
+    let files = study::write_all(&out_dir, &results, &summary)?;
+    let written = out_dir.commit(&files)?;
 
     // Terminal table.
     let mut rows = Vec::new();

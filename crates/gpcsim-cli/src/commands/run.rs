@@ -198,6 +198,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         force: args.force,
     };
     let degree = args.degree.unwrap_or(DegreeArg::Auto);
+    // The output directory is claimed, and the figures checked, before anything is computed.
+    study::validate_figures(system, false, args.method != MethodName::Mc)?;
+    let out_dir = crate::outputs::claim(&out)?;
     let samples = args.samples.unwrap_or(100_000) as u64;
     let (method, label): (Box<dyn Method>, String) = match (args.method, degree) {
         (MethodName::Galerkin, DegreeArg::Auto) => (
@@ -307,8 +310,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         baseline: None,
         baseline_label: String::new(),
     };
-    let written = study::write_all(&out, &results, &summary)
+    let files = study::write_all(&out_dir, &results, &summary)
         .with_context(|| format!("writing outputs of {}", model.name))?;
+    let written = out_dir.commit(&files)?;
     crate::output::outln!("{} at t = {} s:", model.name, system.grid.t_end());
     crate::output::out!("{}", report::final_table(system, &solution));
     crate::output::outln!("wrote {} files to {}", written.len(), out.display());
