@@ -22,6 +22,106 @@ pub struct BenchArgs {
     /// Monte Carlo samples (0 to skip).
     #[arg(long, default_value_t = 1_000_000)]
     pub mc: u64,
+    /// Also write the table (name, best seconds, target, note) and the online kernel's
+    /// roofline figures as JSON to FILE, for scripts.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<std::path::PathBuf>,
+}
+
+/// One row of the table, as written by `--json`.
+#[derive(Debug, serde::Serialize)]
+struct Row {
+    name: String,
+    best_seconds: f64,
+    target: String,
+    note: String,
+}
+
+/// Peak double-precision FMA throughput of one core, GFLOP/s (an FMA counts 2), measured with
+/// 8 independent accumulators so that the FMA latency is hidden: the widest of AVX-512F,
+/// AVX2+FMA and a plain loop (which the compiler vectorises for the baseline target), each
+/// measured where the CPU has it. Returns (ISA name, GFLOP/s) per measured ISA.
+fn peak_gflops(repeat: usize) -> Vec<(&'static str, f64)> {
+    const ITERS: usize = 2_000_000;
+    let mut out = Vec::new();
+    let time = |f: &dyn Fn() -> f64, flops: f64| {
+        let (s, _) = best(repeat.clamp(3, 10), || std::hint::black_box(f()));
+        flops / s * 1e-9
+    };
+    // Portable: 8 accumulators × 2 lanes of a*b+c (mul and add, no FMA contraction in Rust).
+    out.push((
+        "scalar/SSE2 (mul+add)",
+        time(&|| peak_portable(ITERS), (ITERS * 8 * 2 * 2) as f64),
+    ));
+    #[cfg(target_arch = "x86_64")]
+    {
+        if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+            // SAFETY: the features were detected at runtime.
+            let f = || unsafe { peak_avx2(ITERS) };
+            out.push(("AVX2 FMA", time(&f, (ITERS * 8 * 4 * 2) as f64)));
+        }
+        if is_x86_feature_detected!("avx512f") {
+            // SAFETY: the feature was detected at runtime.
+            let f = || unsafe { peak_avx512(ITERS) };
+            out.push(("AVX-512 FMA", time(&f, (ITERS * 8 * 8 * 2) as f64)));
+        }
+    }
+    out
+}
+
+fn peak_portable(iters: usize) -> f64 {
+    let mut acc = [[1.0f64; 2]; 8];
+    let a = std::hint::black_box(0.999_999_9);
+    let b = std::hint::black_box(1e-9);
+    for _ in 0..iters {
+        for r in &mut acc {
+            for v in r.iter_mut() {
+                *v = *v * a + b;
+            }
+        }
+    }
+    acc.iter().flatten().sum()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn peak_avx2(iters: usize) -> f64 {
+    use std::arch::x86_64::*;
+    let a = _mm256_set1_pd(std::hint::black_box(0.999_999_9));
+    let b = _mm256_set1_pd(std::hint::black_box(1e-9));
+    let mut acc = [_mm256_set1_pd(1.0); 8];
+    for _ in 0..iters {
+        for r in &mut acc {
+            *r = _mm256_fmadd_pd(*r, a, b);
+        }
+    }
+    let mut s = _mm256_setzero_pd();
+    for r in acc {
+        s = _mm256_add_pd(s, r);
+    }
+    let mut lanes = [0.0; 4];
+    // SAFETY: `lanes` holds 4 doubles.
+    unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), s) };
+    lanes.iter().sum()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn peak_avx512(iters: usize) -> f64 {
+    use std::arch::x86_64::*;
+    let a = _mm512_set1_pd(std::hint::black_box(0.999_999_9));
+    let b = _mm512_set1_pd(std::hint::black_box(1e-9));
+    let mut acc = [_mm512_set1_pd(1.0); 8];
+    for _ in 0..iters {
+        for r in &mut acc {
+            *r = _mm512_fmadd_pd(*r, a, b);
+        }
+    }
+    let mut s = _mm512_setzero_pd();
+    for r in acc {
+        s = _mm512_add_pd(s, r);
+    }
+    _mm512_reduce_add_pd(s)
 }
 
 fn best<T>(repeat: usize, mut f: impl FnMut() -> T) -> (f64, T) {
@@ -37,14 +137,14 @@ fn best<T>(repeat: usize, mut f: impl FnMut() -> T) -> (f64, T) {
 }
 
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
-    let mut rows: Vec<Vec<String>> = Vec::new();
+    let mut rows: Vec<Row> = Vec::new();
     let mut push = |what: String, seconds: f64, target: &str, note: String| {
-        rows.push(vec![
-            what,
-            format!("{:.3} ms", seconds * 1e3),
-            target.to_string(),
+        rows.push(Row {
+            name: what,
+            best_seconds: seconds,
+            target: target.to_string(),
             note,
-        ]);
+        });
     };
     for (dims, degree, order, target) in [
         (4, 5, 3, "< 100 ms"),
@@ -96,6 +196,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         format!("{} FLOPs/step", g.flops_per_step()),
     );
     let compiled = s;
+    let online_gflops = g.flops_per_step() as f64 * steps as f64 / s * 1e-9;
     // The hand-written oracle of the same terms (tests' support code), for comparison.
     let params = TruckParams::default();
     let mut hand = HandGalerkin::new(&params, 4)?;
@@ -133,9 +234,48 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             format!("{} FLOPs/step/sample", mc.flops_per_sample_step),
         );
     }
+    let peaks = peak_gflops(args.repeat);
+    let (peak_isa, peak) = peaks
+        .iter()
+        .copied()
+        .fold(("none", 0.0), |a, b| if b.1 > a.1 { b } else { a });
+    let table: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            vec![
+                r.name.clone(),
+                format!("{:.3} ms", r.best_seconds * 1e3),
+                r.target.clone(),
+                r.note.clone(),
+            ]
+        })
+        .collect();
     crate::output::out!(
         "{}",
-        gpcsim_report::table::format_table(&["benchmark", "best time", "target", "note"], &rows)
+        gpcsim_report::table::format_table(&["benchmark", "best time", "target", "note"], &table)
     );
+    let peak_list = peaks
+        .iter()
+        .map(|(isa, g)| format!("{isa} {g:.1}"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    crate::output::outln!(
+        "online kernel: {online_gflops:.2} GFLOP/s on one core = {:.1} % of the core's measured FMA peak {peak:.1} GFLOP/s ({peak_isa}; measured peaks: {peak_list})",
+        100.0 * online_gflops / peak
+    );
+    if let Some(path) = &args.json {
+        let json = serde_json::json!({
+            "benchmarks": rows,
+            "online_kernel": {
+                "gflops": online_gflops,
+                "peak_gflops": peak,
+                "peak_isa": peak_isa,
+                "roofline_fraction": online_gflops / peak,
+                "peaks": peaks.iter().map(|(isa, g)| serde_json::json!({"isa": isa, "gflops": g})).collect::<Vec<_>>(),
+            },
+        });
+        std::fs::write(path, serde_json::to_string_pretty(&json)? + "\n")
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    }
     Ok(())
 }
