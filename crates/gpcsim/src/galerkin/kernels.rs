@@ -3,10 +3,48 @@
 
 use super::offline::*;
 use super::*;
+use super::sparse::SparseRows;
 use crate::system::grouping::KappaPart;
 
 impl Galerkin {
+    /// One right-hand side; the whole evaluation is compiled twice, for AVX2+FMA (chosen at
+    /// run time where the CPU has it) and for the baseline target. Rust never contracts a
+    /// multiply and an add, so both execute the same operations.
     pub(super) fn rhs_counted<C: FlopCounter>(
+        &self,
+        t: f64,
+        step: usize,
+        x: &[f64],
+        ws: &mut Evaluation,
+        dx: &mut [f64],
+        counter: &mut C,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the features were detected at run time.
+            unsafe { self.rhs_avx2(t, step, x, ws, dx, counter) };
+            return;
+        }
+        self.rhs_body(t, step, x, ws, dx, counter);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn rhs_avx2<C: FlopCounter>(
+        &self,
+        t: f64,
+        step: usize,
+        x: &[f64],
+        ws: &mut Evaluation,
+        dx: &mut [f64],
+        counter: &mut C,
+    ) {
+        self.rhs_body(t, step, x, ws, dx, counter);
+    }
+
+    #[inline(always)]
+    fn rhs_body<C: FlopCounter>(
         &self,
         t: f64,
         step: usize,
@@ -20,7 +58,15 @@ impl Galerkin {
             *v = f.eval(t, step);
         }
         if let Some(block) = &self.quadratic {
-            quadratic_products(block, x, m, &mut ws.interleaved, &mut ws.products, counter);
+            quadratic_products(
+                block,
+                x,
+                m,
+                &mut ws.interleaved,
+                &mut ws.sums,
+                &mut ws.products,
+                counter,
+            );
         }
         for chain in &self.chains {
             chain_product(chain, x, m, &mut ws.products, counter);
@@ -36,22 +82,42 @@ impl Galerkin {
                 }
                 continue;
             };
+            if let Some(col) = &group.one_column {
+                // Every member is the constant 1: inner = κ e₀, so A·inner = κ A[:, 0].
+                let mut k0 = 0.0;
+                for member in &group.members {
+                    k0 += kappa(&member.kappa, &ws.time_values, counter);
+                    counter.add(1);
+                }
+                for (o, c) in out.iter_mut().zip(col) {
+                    *o += c * k0;
+                }
+                counter.add(2 * out.len() as u64);
+                continue;
+            }
             let inner = &mut ws.inner[..group.inner_len];
             inner.fill(0.0);
             for member in &group.members {
                 let kappa = kappa(&member.kappa, &ws.time_values, counter);
                 add_scaled(inner, member.source, kappa, x, m, &ws.products, counter);
             }
+            let ell = group.ell.as_ref().expect("padded with the multiplier");
+            let w = ell.width;
+            assert!(a.rows.len() == out.len() && ell.index.len() == w * out.len());
+            let (idx, vals) = (&ell.index[..], &ell.values[..]);
             for (i, o) in out.iter_mut().enumerate() {
-                let range = a.range(i);
-                let n = range.len() as u64;
                 let mut acc = 0.0;
-                for (c, v) in a.index[range.clone()].iter().zip(&a.values[range]) {
-                    acc += v * inner[*c as usize];
+                for n in i * w..(i + 1) * w {
+                    // SAFETY: n < w * M = index.len() = values.len() (asserted), and every column
+                    // index is < inner_len (the multiplier's columns are B_q; padding is 0).
+                    unsafe {
+                        acc += vals.get_unchecked(n)
+                            * inner.get_unchecked(*idx.get_unchecked(n) as usize);
+                    }
                 }
                 *o += acc;
-                counter.add(2 * n + 1);
             }
+            counter.add((2 * w as u64 + 1) * out.len() as u64);
         }
         if let Some(p) = &self.projection {
             self.project_nonpolynomial(p, t, step, x, ws, dx);
@@ -98,7 +164,7 @@ impl Galerkin {
     }
 }
 
-#[inline]
+#[inline(always)]
 fn kappa<C: FlopCounter>(parts: &[KappaPart], time_values: &[f64], counter: &mut C) -> f64 {
     let mut k = 0.0;
     for p in parts {
@@ -116,7 +182,7 @@ fn kappa<C: FlopCounter>(parts: &[KappaPart], time_values: &[f64], counter: &mut
     k
 }
 
-#[inline]
+#[inline(always)]
 fn add_scaled<C: FlopCounter>(
     out: &mut [f64],
     source: Source,
@@ -148,150 +214,213 @@ fn add_scaled<C: FlopCounter>(
     }
 }
 
-/// All state products of the block in one pass over the symmetric tensor.
+/// All state products of the block: per chunk of up to `LANES` products, one pass over the
+/// symmetric tensor's rows (see [`QuadraticBlock`] for the record layout), in the widest SIMD
+/// the CPU has (AVX-512F, AVX2+FMA, or portable code), all executing the same operations.
+#[inline(always)]
 fn quadratic_products<C: FlopCounter>(
     block: &QuadraticBlock,
     x: &[f64],
     m: usize,
     interleaved: &mut [f64],
+    sums: &mut [f64],
     products: &mut [Vec<f64>],
     counter: &mut C,
 ) {
-    const MAX_FUSED: usize = 4;
-    let ns = block.involved.len();
-    assert_eq!(
-        interleaved.len(),
-        ns * m,
-        "interleaved buffer sized for the block"
-    );
-    for (a, &state) in block.involved.iter().enumerate() {
-        for (j, v) in x[state * m..(state + 1) * m].iter().enumerate() {
-            interleaved[j * ns + a] = *v;
+    const L: usize = QuadraticBlock::LANES;
+    const R: usize = QuadraticBlock::RECORD;
+    let rows = &block.entries.rows;
+    assert!(interleaved.len() >= m * R + 8 && sums.len() >= rows.len() * L);
+    const { assert!(R == 16 && L == 4, "the kernels' record layout") };
+    let align = interleaved.as_ptr().align_offset(64).min(8);
+    let y = &mut interleaved[align..align + m * R];
+    let kernel = select_kernel();
+    for chunk in &block.chunks {
+        let p = chunk.len();
+        for (l, &(_, a, b)) in chunk.iter().enumerate() {
+            let (xa, xb) = (&x[a * m..(a + 1) * m], &x[b * m..(b + 1) * m]);
+            for ((rec, &va), &vb) in y.chunks_exact_mut(R).zip(xa).zip(xb) {
+                rec[l] = va;
+                rec[L + l] = vb;
+                rec[2 * L + l] = vb;
+                rec[3 * L + l] = va;
+            }
         }
-    }
-    let xi = &*interleaved;
-    // Squares and cross products have different kernels; both kinds are fused in one pass.
-    let (mut sq, mut cr) = (block.squares.as_slice(), block.crosses.as_slice());
-    while !sq.is_empty() || !cr.is_empty() {
-        let (s_now, s_rest) = sq.split_at(sq.len().min(MAX_FUSED));
-        let (c_now, c_rest) = cr.split_at(cr.len().min(MAX_FUSED));
-        sq = s_rest;
-        cr = c_rest;
-        dispatch_fused(block, s_now, c_now, xi, products, counter);
+        if p < L {
+            for rec in y.chunks_exact_mut(R) {
+                for q in 0..4 {
+                    rec[q * L + p..(q + 1) * L].fill(0.0);
+                }
+            }
+        }
+        // SAFETY: every stored offset is 16 j or 16 k + 8 with j, k < M (built offline), so
+        // each 8-double read lies inside `y` (M records of 16); `sums` holds LANES per row; the
+        // kernel's CPU features were detected at runtime.
+        unsafe { kernel(&block.entries, y, sums) };
+        // Per real product and row: 6 per entry (a mul and an FMA on its two lanes), 6 to
+        // combine the four accumulators, 1 to add the halves.
+        counter.add(p as u64 * (6 * block.entries.nnz() as u64 + 7 * rows.len() as u64));
+        for (l, &(slot, _, _)) in chunk.iter().enumerate() {
+            let dst = &mut products[slot];
+            for (&row, s) in rows.iter().zip(sums.chunks_exact(L)) {
+                dst[row as usize] = s[l];
+            }
+        }
     }
 }
 
-/// Calls the kernel specialised for the number of squares and of cross products.
-fn dispatch_fused<C: FlopCounter>(
-    block: &QuadraticBlock,
-    squares: &[(usize, usize, usize)],
-    crosses: &[(usize, usize, usize)],
-    xi: &[f64],
-    products: &mut [Vec<f64>],
-    counter: &mut C,
-) {
-    macro_rules! arms {
-        ($(($s:literal, $c:literal)),*) => {
-            match (squares.len(), crosses.len()) {
-                $(($s, $c) => fused_rows::<$s, $c, C>(block, squares, crosses, xi, products, counter),)*
-                _ => unreachable!("chunks are at most MAX_FUSED long"),
-            }
-        };
-    }
-    arms!(
-        (0, 1),
-        (0, 2),
-        (0, 3),
-        (0, 4),
-        (1, 0),
-        (1, 1),
-        (1, 2),
-        (1, 3),
-        (1, 4),
-        (2, 0),
-        (2, 1),
-        (2, 2),
-        (2, 3),
-        (2, 4),
-        (3, 0),
-        (3, 1),
-        (3, 2),
-        (3, 3),
-        (3, 4),
-        (4, 0),
-        (4, 1),
-        (4, 2),
-        (4, 3),
-        (4, 4)
-    )
+/// The two record offsets of a packed entry.
+#[inline(always)]
+fn unpack(w: u64) -> (usize, usize) {
+    (w as u32 as usize, (w >> 32) as usize)
 }
 
-// Index loops over the const-sized accumulators are what lets them unroll into registers.
-#[allow(clippy::needless_range_loop)]
-/// `S` squares and `X` cross products at once, so that the accumulators stay in registers and
-/// the loops over products unroll.
-fn fused_rows<const S: usize, const X: usize, C: FlopCounter>(
-    block: &QuadraticBlock,
-    squares: &[(usize, usize, usize)],
-    crosses: &[(usize, usize, usize)],
-    xi: &[f64],
-    products: &mut [Vec<f64>],
-    counter: &mut C,
-) {
-    // Squares are of local states 0, 1, .. in order (see the block's construction): square p
-    // reads lane (chunk offset + p), contiguous, so the loop over p vectorises.
-    let s0 = squares.first().map_or(0, |s| s.1);
-    debug_assert!(squares.iter().enumerate().all(|(p, s)| s.1 == s0 + p));
-    let ca: [usize; X] = std::array::from_fn(|p| crosses[p].1);
-    let cb: [usize; X] = std::array::from_fn(|p| crosses[p].2);
-    for (r, &row) in block.diag.rows.iter().enumerate() {
-        let mut sd = [0.0f64; S];
-        let mut so = [0.0f64; S];
-        let mut cd = [0.0f64; X];
-        let mut co = [0.0f64; X];
-        let diag = block.diag.range(r);
-        let off = block.off.range(r);
-        let (nd, no) = (diag.len() as u64, off.len() as u64);
-        for (&j, &v) in block.diag.index[diag.clone()]
-            .iter()
-            .zip(&block.diag.values[diag])
+type RowsKernel = unsafe fn(&SparseRows<u64>, &[f64], &mut [f64]);
+
+/// The widest kernel this CPU runs.
+fn select_kernel() -> RowsKernel {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            return rows_avx512;
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
-            let j = j as usize;
-            // SAFETY: offsets are j*ns with j < M and every local state index < ns (checked
-            // when the block was built), and `xi` holds M*ns entries.
-            unsafe {
-                for p in 0..S {
-                    let xa = *xi.get_unchecked(j + s0 + p);
-                    sd[p] += v * xa * xa;
-                }
-                for p in 0..X {
-                    cd[p] += v * xi.get_unchecked(j + ca[p]) * xi.get_unchecked(j + cb[p]);
-                }
+            return rows_avx2;
+        }
+    }
+    rows_portable
+}
+
+/// Portable kernel: the same operations as the SIMD ones (four accumulators of 8 lanes),
+/// multiply-add unfused.
+///
+/// # Safety
+/// The entries' offsets must address 8 doubles inside `y`; `sums` holds 4 per row.
+unsafe fn rows_portable(entries: &SparseRows<u64>, y: &[f64], sums: &mut [f64]) {
+    for r in 0..entries.rows.len() {
+        let range = entries.range(r);
+        let mut acc = [[0.0f64; 8]; 4];
+        for (n, (&w, &v)) in entries.index[range.clone()]
+            .iter()
+            .zip(&entries.values[range])
+            .enumerate()
+        {
+            let (j, k) = unpack(w);
+            let a = &y[j..j + 8];
+            let b = &y[k..k + 8];
+            let acc = &mut acc[n % 4];
+            for l in 0..8 {
+                acc[l] += v * (a[l] * b[l]);
             }
         }
-        for (&(j, k), &v) in block.off.index[off.clone()]
-            .iter()
-            .zip(&block.off.values[off])
-        {
-            let (j, k) = (j as usize, k as usize);
-            // SAFETY: as above. (j,k) stands for (k,j) too: squares double at the end.
-            unsafe {
-                for p in 0..S {
-                    so[p] += v * xi.get_unchecked(j + s0 + p) * xi.get_unchecked(k + s0 + p);
-                }
-                for p in 0..X {
-                    co[p] += v
-                        * (xi.get_unchecked(j + ca[p]) * xi.get_unchecked(k + cb[p])
-                            + xi.get_unchecked(k + ca[p]) * xi.get_unchecked(j + cb[p]));
-                }
+        for l in 0..4 {
+            let t = (acc[0][l] + acc[1][l]) + (acc[2][l] + acc[3][l]);
+            let u = (acc[0][l + 4] + acc[1][l + 4]) + (acc[2][l + 4] + acc[3][l + 4]);
+            sums[r * 4 + l] = t + u;
+        }
+    }
+}
+
+/// AVX2+FMA kernel: each 8-lane half as two registers.
+///
+/// # Safety
+/// As [`rows_portable`], and the CPU must have AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn rows_avx2(entries: &SparseRows<u64>, y: &[f64], sums: &mut [f64]) {
+    use std::arch::x86_64::*;
+    let yp = y.as_ptr();
+    let idx = entries.index.as_ptr();
+    let val = entries.values.as_ptr();
+    for r in 0..entries.rows.len() {
+        let (s, e) = (entries.row_start[r] as usize, entries.row_start[r + 1] as usize);
+        let z = _mm256_setzero_pd();
+        let (mut l0, mut l1, mut l2, mut l3) = (z, z, z, z);
+        let (mut h0, mut h1, mut h2, mut h3) = (z, z, z, z);
+        // SAFETY (whole block): offsets and ranges checked offline, see the caller.
+        unsafe {
+            macro_rules! entry {
+                ($lo:ident, $hi:ident, $n:expr) => {{
+                    let (j, k) = unpack(*idx.add($n));
+                    let v = _mm256_set1_pd(*val.add($n));
+                    let tl = _mm256_mul_pd(_mm256_loadu_pd(yp.add(j)), _mm256_loadu_pd(yp.add(k)));
+                    let th =
+                        _mm256_mul_pd(_mm256_loadu_pd(yp.add(j + 4)), _mm256_loadu_pd(yp.add(k + 4)));
+                    $lo = _mm256_fmadd_pd(v, tl, $lo);
+                    $hi = _mm256_fmadd_pd(v, th, $hi);
+                }};
             }
+            let mut n = s;
+            while n + 4 <= e {
+                entry!(l0, h0, n);
+                entry!(l1, h1, n + 1);
+                entry!(l2, h2, n + 2);
+                entry!(l3, h3, n + 3);
+                n += 4;
+            }
+            if n < e {
+                entry!(l0, h0, n);
+            }
+            if n + 1 < e {
+                entry!(l1, h1, n + 1);
+            }
+            if n + 2 < e {
+                entry!(l2, h2, n + 2);
+            }
+            let lo = _mm256_add_pd(_mm256_add_pd(l0, l1), _mm256_add_pd(l2, l3));
+            let hi = _mm256_add_pd(_mm256_add_pd(h0, h1), _mm256_add_pd(h2, h3));
+            _mm256_storeu_pd(sums.as_mut_ptr().add(r * 4), _mm256_add_pd(lo, hi));
         }
-        counter.add(S as u64 * (3 * nd + 3 * no + 2) + X as u64 * (3 * nd + 5 * no + 1));
-        for p in 0..S {
-            products[squares[p].0][row as usize] = sd[p] + 2.0 * so[p];
-        }
-        for p in 0..X {
-            products[crosses[p].0][row as usize] = cd[p] + co[p];
+    }
+}
+
+/// AVX-512F kernel: one record half per register.
+///
+/// # Safety
+/// As [`rows_portable`], and the CPU must have AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn rows_avx512(entries: &SparseRows<u64>, y: &[f64], sums: &mut [f64]) {
+    use std::arch::x86_64::*;
+    let yp = y.as_ptr();
+    let idx = entries.index.as_ptr();
+    let val = entries.values.as_ptr();
+    for r in 0..entries.rows.len() {
+        let (s, e) = (entries.row_start[r] as usize, entries.row_start[r + 1] as usize);
+        let z = _mm512_setzero_pd();
+        let (mut a0, mut a1, mut a2, mut a3) = (z, z, z, z);
+        // SAFETY (whole block): offsets and ranges checked offline, see the caller.
+        unsafe {
+            macro_rules! entry {
+                ($acc:ident, $n:expr) => {{
+                    let (j, k) = unpack(*idx.add($n));
+                    let v = _mm512_set1_pd(*val.add($n));
+                    let t = _mm512_mul_pd(_mm512_loadu_pd(yp.add(j)), _mm512_loadu_pd(yp.add(k)));
+                    $acc = _mm512_fmadd_pd(v, t, $acc);
+                }};
+            }
+            let mut n = s;
+            while n + 4 <= e {
+                entry!(a0, n);
+                entry!(a1, n + 1);
+                entry!(a2, n + 2);
+                entry!(a3, n + 3);
+                n += 4;
+            }
+            if n < e {
+                entry!(a0, n);
+            }
+            if n + 1 < e {
+                entry!(a1, n + 1);
+            }
+            if n + 2 < e {
+                entry!(a2, n + 2);
+            }
+            let acc = _mm512_add_pd(_mm512_add_pd(a0, a1), _mm512_add_pd(a2, a3));
+            let lo = _mm512_castpd512_pd256(acc);
+            let hi = _mm512_extractf64x4_pd::<1>(acc);
+            _mm256_storeu_pd(sums.as_mut_ptr().add(r * 4), _mm256_add_pd(lo, hi));
         }
     }
 }
@@ -322,4 +451,69 @@ fn chain_product<C: FlopCounter>(
         }
     }
     products[chain.slot] = out;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every dispatch path of the quadratic rows computes the same sums (to rounding: the SIMD
+    /// paths fuse the multiply-add).
+    #[test]
+    fn quadratic_row_kernels_agree() {
+        let m = 37usize;
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let y: Vec<f64> = (0..m * QuadraticBlock::RECORD).map(|_| rnd()).collect();
+        let mut entries = SparseRows::<u64>::new();
+        for r in 0..23u32 {
+            for n in 0..(r as usize * 3 % 17) {
+                let j = ((n * 7 + r as usize) % m) as u64 * 16;
+                let k = ((n * 11 + 3 * r as usize) % m) as u64 * 16 + 8;
+                entries.push_entry(j | k << 32, rnd());
+            }
+            entries.end_row(r);
+        }
+        let rows = entries.rows.len();
+        let mut reference = vec![0.0; rows * 4];
+        // SAFETY: offsets are 16 j and 16 k + 8 with j, k < m, `reference` holds 4 per row.
+        unsafe { rows_portable(&entries, &y, &mut reference) };
+        // Straight from the definition.
+        for r in 0..rows {
+            for l in 0..4 {
+                let mut s = 0.0;
+                for n in entries.range(r) {
+                    let (j, k) = unpack(entries.index[n]);
+                    let v = entries.values[n];
+                    s += v * (y[j + l] * y[k + l] + y[j + 4 + l] * y[k + 4 + l]);
+                }
+                assert!((s - reference[r * 4 + l]).abs() < 1e-13, "row {r} lane {l}");
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        {
+            let mut paths: Vec<RowsKernel> = Vec::new();
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                paths.push(rows_avx2);
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                paths.push(rows_avx512);
+            }
+            for kernel in paths {
+                let mut out = vec![0.0; rows * 4];
+                // SAFETY: as above; the features were detected.
+                unsafe { kernel(&entries, &y, &mut out) };
+                for (a, b) in out.iter().zip(&reference) {
+                    assert!((a - b).abs() < 1e-13, "{a} vs {b}");
+                }
+            }
+        }
+    }
 }

@@ -168,7 +168,11 @@ pub struct Workspace {
 #[derive(Debug, Clone)]
 struct Evaluation {
     products: Vec<Vec<f64>>,
+    /// One chunk's coefficient records (see [`QuadraticBlock`]), plus room to align them to
+    /// 64 bytes.
     interleaved: Vec<f64>,
+    /// The quadratic block's row sums, `LANES` per row.
+    sums: Vec<f64>,
     inner: Vec<f64>,
     time_values: Vec<f64>,
     node_states: Vec<f64>,
@@ -245,7 +249,13 @@ impl Galerkin {
                     0.0;
                     self.quadratic
                         .as_ref()
-                        .map_or(0, |b| b.involved.len() * self.m)
+                        .map_or(0, |_| self.m * QuadraticBlock::RECORD + 8)
+                ],
+                sums: vec![
+                    0.0;
+                    self.quadratic
+                        .as_ref()
+                        .map_or(0, |b| b.entries.rows.len() * QuadraticBlock::LANES)
                 ],
                 inner: vec![0.0; max_inner.max(self.m)],
                 time_values: vec![0.0; self.system.time_functions.len()],

@@ -31,25 +31,73 @@ pub(super) struct Group {
     pub(super) multiplier: Option<SparseRows<u32>>,
     /// Length of the inner sum (size of `B_{q_U}`).
     pub(super) inner_len: usize,
+    /// The multiplier as padded rows of one width (padding: column 0, value 0), so that the
+    /// online loop has a fixed trip count.
+    pub(super) ell: Option<Ell>,
+    /// When every member is the constant 1 (the inner sum is `κ e₀`): the multiplier's column 0.
+    pub(super) one_column: Option<Vec<f64>>,
     pub(super) members: Vec<Member>,
 }
 
+/// A sparse matrix of rows `0..rows` padded to one width.
+#[derive(Debug, Clone)]
+pub(super) struct Ell {
+    pub(super) width: usize,
+    /// `width` column indices per row.
+    pub(super) index: Vec<u32>,
+    /// `width` values per row.
+    pub(super) values: Vec<f64>,
+}
+
+impl Ell {
+    /// The padded form of `a` (rows `0..n` in order).
+    pub(super) fn from_rows(a: &SparseRows<u32>) -> Self {
+        let width = (0..a.rows.len()).map(|r| a.range(r).len()).max().unwrap_or(0);
+        let mut index = Vec::with_capacity(width * a.rows.len());
+        let mut values = Vec::with_capacity(width * a.rows.len());
+        for r in 0..a.rows.len() {
+            debug_assert_eq!(a.rows[r] as usize, r);
+            let range = a.range(r);
+            index.extend_from_slice(&a.index[range.clone()]);
+            values.extend_from_slice(&a.values[range.clone()]);
+            for _ in range.len()..width {
+                index.push(0);
+                values.push(0.0);
+            }
+        }
+        Self {
+            width,
+            index,
+            values,
+        }
+    }
+}
+
 /// All products of two states, fused into one pass over a symmetric third-order tensor.
+///
+/// The products are processed in chunks of up to [`QuadraticBlock::LANES`] (a, b) pairs. Per
+/// chunk, the coefficients are laid out per basis index `j` as one 16-double record
+/// `Y[j] = [a_j(4) | b_j(4) | b_j(4) | a_j(4)]` (lane `p` of each quarter is product `p`'s
+/// factor), so that an entry `(j, k)` of a row reads two 64-byte halves, `Y[j][0..8]` and
+/// `Y[k][8..16]`, whose lane-wise product is `[a_j b_k | b_j a_k]`: the two halves summed give
+/// `a_j b_k + a_k b_j`, the symmetric pair `(j,k), (k,j)` of every product at once (the
+/// swapped half is stored rather than shuffled per entry: measured faster). A diagonal entry `(j, j)` is stored with half its
+/// value (exact), so that it takes the same form.
 #[derive(Debug, Clone)]
 pub(super) struct QuadraticBlock {
-    /// Diagonal entries `(j, j)` of the rows read, stored as offsets `j * involved.len()` into
-    /// the interleaved coefficients.
-    pub(super) diag: SparseRows<u32>,
-    /// Strictly upper entries `(j < k)` of the same rows, each standing for `(j,k)` and `(k,j)`,
-    /// as offsets like `diag`.
-    pub(super) off: SparseRows<(u32, u32)>,
-    /// States that appear in some product; their coefficients are interleaved per step as
-    /// `X[j*involved.len() + a]` so that one entry's operands share cache lines.
-    pub(super) involved: Vec<usize>,
-    /// (product slot, offset of state a, offset of state b) into an interleaved row; squares
-    /// (a == b) and cross products are kept apart for their kernels.
-    pub(super) squares: Vec<(usize, usize, usize)>,
-    pub(super) crosses: Vec<(usize, usize, usize)>,
+    /// The rows read: entries `(j, k)` with `j <= k`, stored as the double offsets
+    /// `16 j | (16 k + 8) << 32` into the chunk's records (one load for both); diagonal values
+    /// halved.
+    pub(super) entries: SparseRows<u64>,
+    /// Each chunk's products: (product slot, state a, state b), at most `LANES` of them.
+    pub(super) chunks: Vec<Vec<(usize, usize, usize)>>,
+}
+
+impl QuadraticBlock {
+    /// Products per chunk: the lanes of one AVX2 register of doubles.
+    pub(super) const LANES: usize = 4;
+    /// Doubles per basis index in a chunk's records.
+    pub(super) const RECORD: usize = 4 * Self::LANES;
 }
 
 /// A product `left * state` for monomials of degree >= 3.
@@ -241,26 +289,27 @@ impl Galerkin {
             let b_out = basis_of(q_max)?;
             let t = TensorBuilder::new(&families, &[&b_out, &basis, &basis])?
                 .build_with_limit(Self::TENSOR_BYTE_LIMIT)?;
-            let mut block = QuadraticBlock {
-                diag: SparseRows::new(),
-                off: SparseRows::new(),
-                involved: Vec::new(),
-                squares: Vec::new(),
-                crosses: Vec::new(),
-            };
+            let mut entries: SparseRows<u64> = SparseRows::new();
+            let pack = |j: u32, k: u32| j as u64 | (k as u64) << 32;
+            let record = QuadraticBlock::RECORD as u64;
+            assert!(
+                (m as u64) * record < u32::MAX as u64,
+                "record offsets fit u32"
+            );
+            let rec = record as u32;
             let mut used = 0usize;
             for &r in &rows {
                 for (idx, v) in t.row(r as usize) {
                     let (j, k) = (idx[0], idx[1]);
                     used += 1;
                     if j == k {
-                        block.diag.push_entry(j, v);
+                        // Halving is exact: the record form counts the diagonal twice.
+                        entries.push_entry(pack(j * rec, k * rec + rec / 2), 0.5 * v);
                     } else if j < k {
-                        block.off.push_entry((j, k), v);
+                        entries.push_entry(pack(j * rec, k * rec + rec / 2), v);
                     }
                 }
-                block.diag.end_row(r);
-                block.off.end_row(r);
+                entries.end_row(r);
             }
             tensors.push(TensorReport {
                 name: format!(
@@ -269,55 +318,21 @@ impl Galerkin {
                 ),
                 nonzeros: used,
             });
-            // Squared states first, in order, so that square p reads lane p of an interleaved row.
-            for (mono, _, _) in &quad {
-                let f = mono.factors();
-                if f[0] == f[1] && !block.involved.contains(&f[0]) {
-                    block.involved.push(f[0]);
-                }
-            }
-            for (mono, _, _) in &quad {
-                let f = mono.factors();
-                for &v in &f {
-                    if !block.involved.contains(&v) {
-                        block.involved.push(v);
-                    }
-                }
-            }
+            let mut lanes = Vec::new();
             for (mono, _, _) in &quad {
                 let f = mono.factors();
                 let slot = product_lens.len();
                 product_lens.push(b_out.len());
                 product_slots.insert(mono.clone(), slot);
-                let local = |state: usize| {
-                    block
-                        .involved
-                        .iter()
-                        .position(|&v| v == state)
-                        .expect("every factor is involved")
-                };
-                let (a, b) = (local(f[0]), local(f[1]));
-                if a == b {
-                    block.squares.push((slot, a, b));
-                } else {
-                    block.crosses.push((slot, a, b));
-                }
+                lanes.push((slot, f[0], f[1]));
             }
-            // Square p of the block is the square of local state p.
-            block.squares.sort_by_key(|&(_, a, _)| a);
-            // Entries address the interleaved coefficients X[j*ns + a]: store j*ns.
-            let ns = block.involved.len() as u32;
-            assert!(
-                (m as u64) * (ns as u64) < u32::MAX as u64,
-                "interleaved offsets fit u32"
-            );
-            for j in &mut block.diag.index {
-                *j *= ns;
-            }
-            for (j, k) in &mut block.off.index {
-                *j *= ns;
-                *k *= ns;
-            }
+            let block = QuadraticBlock {
+                entries,
+                chunks: lanes
+                    .chunks(QuadraticBlock::LANES)
+                    .map(<[_]>::to_vec)
+                    .collect(),
+            };
             Some(block)
         };
         // Resolve chain left operands (all are products of degree >= 2 by now).
@@ -346,10 +361,28 @@ impl Galerkin {
                     kappa,
                 })
                 .collect();
+            let ell = multiplier.as_ref().map(Ell::from_rows);
+            let one_column = match &multiplier {
+                Some(a) if members.iter().all(|m| m.source == Source::One) => {
+                    let mut col = vec![0.0; a.rows.len()];
+                    for (r, c) in col.iter_mut().enumerate() {
+                        let range = a.range(r);
+                        for (&j, &v) in a.index[range.clone()].iter().zip(&a.values[range]) {
+                            if j == 0 {
+                                *c = v;
+                            }
+                        }
+                    }
+                    Some(col)
+                }
+                _ => None,
+            };
             groups.push(Group {
                 equation: e,
                 multiplier,
                 inner_len,
+                ell,
+                one_column,
                 members,
             });
         }
