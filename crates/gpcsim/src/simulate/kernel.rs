@@ -390,6 +390,9 @@ pub(super) fn step<T: Real>(
         plan.grid.dt(),
         &mut x[..len],
         stages,
+        // Inlined so that the right-hand side is compiled with the dispatching caller's target
+        // features (AVX2): as a separate closure it ran in baseline SSE2.
+        #[inline(always)]
         |stage, t, y, out| rhs(plan, lanes, t, k, &kappa[stage], y, inputs, &mut kern, out),
     )
 }
