@@ -105,17 +105,16 @@ impl Galerkin {
             let w = ell.width;
             assert!(a.rows.len() == out.len() && ell.index.len() == w * out.len());
             let (idx, vals) = (&ell.index[..], &ell.values[..]);
-            for (i, o) in out.iter_mut().enumerate() {
-                let mut acc = 0.0;
-                for n in i * w..(i + 1) * w {
-                    // SAFETY: n < w * M = index.len() = values.len() (asserted), and every column
-                    // index is < inner_len (the multiplier's columns are B_q; padding is 0).
-                    unsafe {
-                        acc += vals.get_unchecked(n)
-                            * inner.get_unchecked(*idx.get_unchecked(n) as usize);
-                    }
+            // SAFETY: index.len() = values.len() = w * out.len() (asserted) and every column
+            // index is < inner_len (the multiplier's columns are B_q; padding is 0).
+            unsafe {
+                match w {
+                    1 => ell_rows::<1>(out, idx, vals, inner),
+                    2 => ell_rows::<2>(out, idx, vals, inner),
+                    3 => ell_rows::<3>(out, idx, vals, inner),
+                    4 => ell_rows::<4>(out, idx, vals, inner),
+                    _ => ell_rows_any(w, out, idx, vals, inner),
                 }
-                *o += acc;
             }
             counter.add((2 * w as u64 + 1) * out.len() as u64);
         }
@@ -161,6 +160,42 @@ impl Galerkin {
                 }
             }
         }
+    }
+}
+
+/// `out[i] += Σ_{n<W} values[iW+n] inner[index[iW+n]]`, the sum left to right.
+///
+/// # Safety
+/// `index` and `values` hold `W * out.len()` entries; every index is `< inner.len()`.
+#[inline(always)]
+unsafe fn ell_rows<const W: usize>(out: &mut [f64], index: &[u32], values: &[f64], inner: &[f64]) {
+    for (i, o) in out.iter_mut().enumerate() {
+        let mut acc = 0.0;
+        for n in i * W..(i + 1) * W {
+            // SAFETY: see the function's contract.
+            unsafe {
+                acc += values.get_unchecked(n) * inner.get_unchecked(*index.get_unchecked(n) as usize);
+            }
+        }
+        *o += acc;
+    }
+}
+
+/// [`ell_rows`] for any width.
+///
+/// # Safety
+/// As [`ell_rows`] with `W = w`.
+#[inline(always)]
+unsafe fn ell_rows_any(w: usize, out: &mut [f64], index: &[u32], values: &[f64], inner: &[f64]) {
+    for (i, o) in out.iter_mut().enumerate() {
+        let mut acc = 0.0;
+        for n in i * w..(i + 1) * w {
+            // SAFETY: see the function's contract.
+            unsafe {
+                acc += values.get_unchecked(n) * inner.get_unchecked(*index.get_unchecked(n) as usize);
+            }
+        }
+        *o += acc;
     }
 }
 
@@ -237,22 +272,18 @@ fn quadratic_products<C: FlopCounter>(
     let kernel = select_kernel();
     for chunk in &block.chunks {
         let p = chunk.len();
-        for (l, &(_, a, b)) in chunk.iter().enumerate() {
-            let (xa, xb) = (&x[a * m..(a + 1) * m], &x[b * m..(b + 1) * m]);
-            for ((rec, &va), &vb) in y.chunks_exact_mut(R).zip(xa).zip(xb) {
-                rec[l] = va;
-                rec[L + l] = vb;
-                rec[2 * L + l] = vb;
-                rec[3 * L + l] = va;
-            }
+        #[cfg(target_arch = "x86_64")]
+        if p == L && std::arch::is_x86_feature_detected!("avx2") {
+            let row = |s: usize| &x[s * m..(s + 1) * m];
+            let a: [&[f64]; 4] = std::array::from_fn(|l| row(chunk[l].1));
+            let b: [&[f64]; 4] = std::array::from_fn(|l| row(chunk[l].2));
+            // SAFETY: AVX2 was detected; the rows hold M values and `y` M records.
+            unsafe { fill_records_avx2(a, b, y) };
+        } else {
+            fill_records(chunk, x, m, y);
         }
-        if p < L {
-            for rec in y.chunks_exact_mut(R) {
-                for q in 0..4 {
-                    rec[q * L + p..(q + 1) * L].fill(0.0);
-                }
-            }
-        }
+        #[cfg(not(target_arch = "x86_64"))]
+        fill_records(chunk, x, m, y);
         // SAFETY: every stored offset is 16 j or 16 k + 8 with j, k < M (built offline), so
         // each 8-double read lies inside `y` (M records of 16); `sums` holds LANES per row; the
         // kernel's CPU features were detected at runtime.
@@ -273,6 +304,85 @@ fn quadratic_products<C: FlopCounter>(
 #[inline(always)]
 fn unpack(w: u64) -> (usize, usize) {
     (w as u32 as usize, (w >> 32) as usize)
+}
+
+/// One chunk's records (see [`QuadraticBlock`]), unused lanes zero.
+#[inline(always)]
+fn fill_records(chunk: &[(usize, usize, usize)], x: &[f64], m: usize, y: &mut [f64]) {
+    const L: usize = QuadraticBlock::LANES;
+    const R: usize = QuadraticBlock::RECORD;
+    let p = chunk.len();
+    for (l, &(_, a, b)) in chunk.iter().enumerate() {
+        let (xa, xb) = (&x[a * m..(a + 1) * m], &x[b * m..(b + 1) * m]);
+        for ((rec, &va), &vb) in y.chunks_exact_mut(R).zip(xa).zip(xb) {
+            rec[l] = va;
+            rec[L + l] = vb;
+            rec[2 * L + l] = vb;
+            rec[3 * L + l] = va;
+        }
+    }
+    if p < L {
+        for rec in y.chunks_exact_mut(R) {
+            for q in 0..4 {
+                rec[q * L + p..(q + 1) * L].fill(0.0);
+            }
+        }
+    }
+}
+
+/// [`fill_records`] for a full chunk with AVX2: four basis indices at a time, a 4×4 transpose
+/// of the factors' rows into the records' lanes.
+///
+/// # Safety
+/// The CPU must have AVX2; each row holds M values and `y` M records.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn fill_records_avx2(a: [&[f64]; 4], b: [&[f64]; 4], y: &mut [f64]) {
+    use std::arch::x86_64::*;
+    const R: usize = QuadraticBlock::RECORD;
+    let m = y.len() / R;
+    assert!(a.iter().chain(&b).all(|r| r.len() == m));
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn transpose(r: [__m256d; 4]) -> [__m256d; 4] {
+        let t0 = _mm256_unpacklo_pd(r[0], r[1]);
+        let t1 = _mm256_unpackhi_pd(r[0], r[1]);
+        let t2 = _mm256_unpacklo_pd(r[2], r[3]);
+        let t3 = _mm256_unpackhi_pd(r[2], r[3]);
+        [
+            _mm256_permute2f128_pd::<0x20>(t0, t2),
+            _mm256_permute2f128_pd::<0x20>(t1, t3),
+            _mm256_permute2f128_pd::<0x31>(t0, t2),
+            _mm256_permute2f128_pd::<0x31>(t1, t3),
+        ]
+    }
+    let yp = y.as_mut_ptr();
+    let mut j = 0;
+    // SAFETY (whole block): j + 4 <= m for the loads, records j..j+4 < m for the stores.
+    unsafe {
+        while j + 4 <= m {
+            let ra = transpose(a.map(|r| _mm256_loadu_pd(r.as_ptr().add(j))));
+            let rb = transpose(b.map(|r| _mm256_loadu_pd(r.as_ptr().add(j))));
+            for q in 0..4 {
+                let rec = yp.add((j + q) * R);
+                _mm256_storeu_pd(rec, ra[q]);
+                _mm256_storeu_pd(rec.add(4), rb[q]);
+                _mm256_storeu_pd(rec.add(8), rb[q]);
+                _mm256_storeu_pd(rec.add(12), ra[q]);
+            }
+            j += 4;
+        }
+        while j < m {
+            let rec = yp.add(j * R);
+            for l in 0..4 {
+                *rec.add(l) = a[l][j];
+                *rec.add(4 + l) = b[l][j];
+                *rec.add(8 + l) = b[l][j];
+                *rec.add(12 + l) = a[l][j];
+            }
+            j += 1;
+        }
+    }
 }
 
 type RowsKernel = unsafe fn(&SparseRows<u64>, &[f64], &mut [f64]);
