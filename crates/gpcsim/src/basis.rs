@@ -53,20 +53,43 @@ pub enum BasisError {
         q: f64,
     },
     /// The total-degree size C(n+p, n) of the request, which bounds every truncation of that
-    /// degree, is above the limit ([`Basis::DEFAULT_LIMIT`] unless given to
-    /// [`Basis::with_limit`]).
-    #[error(
-        "basis of {dims} dimensions and degree {degree} has {size} terms, above the limit of {limit}"
-    )]
+    /// degree (a hyperbolic basis is enumerated from it), is above the limit
+    /// ([`Basis::DEFAULT_LIMIT`] unless given to [`Basis::with_limit`]).
+    #[error("{}", too_large(*.dims, *.degree, *.truncation, .size, *.limit))]
     TooLarge {
         /// Number of dimensions n requested.
         dims: usize,
         /// Degree p requested.
         degree: usize,
-        /// Number of terms of the total-degree basis, [`total_degree_size`]`(dims, degree)`.
-        size: u128,
+        /// The truncation requested.
+        truncation: Truncation,
+        /// Number of terms of the total-degree basis, [`total_degree_count`]`(dims, degree)`.
+        size: Count,
         /// The limit on the number of terms.
         limit: usize,
+    },
+    /// The multi-indices (2 bytes per dimension and term) and ranking tables would take more
+    /// than [`Basis::MAX_BYTES`], whatever the limit on terms.
+    #[error(
+        "the multi-indices of a basis of {dims} dimensions and degree {degree} ({size} terms) would take {}, above the limit of {}",
+        format_byte_count(.bytes),
+        format_bytes(Basis::MAX_BYTES as f64)
+    )]
+    TooMuchMemory {
+        /// Number of dimensions n requested.
+        dims: usize,
+        /// Degree p requested.
+        degree: usize,
+        /// Number of terms of the total-degree basis.
+        size: Count,
+        /// The memory the basis would take, in bytes ([`Basis::memory`]).
+        bytes: Count,
+    },
+    /// The memory of the multi-indices could not be reserved.
+    #[error("cannot reserve {} for the multi-indices of the basis", format_bytes(*.bytes))]
+    OutOfMemory {
+        /// The memory asked for, in bytes.
+        bytes: f64,
     },
     /// The degree is above [`Basis::MAX_DEGREE`].
     #[error("degree {degree} is above the supported maximum {max}")]
@@ -76,6 +99,23 @@ pub enum BasisError {
         /// The maximum, [`Basis::MAX_DEGREE`].
         max: usize,
     },
+}
+
+fn too_large(
+    dims: usize,
+    degree: usize,
+    truncation: Truncation,
+    size: &Count,
+    limit: usize,
+) -> String {
+    match truncation {
+        Truncation::TotalDegree => format!(
+            "a basis of {dims} dimensions and degree {degree} has {size} terms, above the limit of {limit}"
+        ),
+        Truncation::Hyperbolic { .. } => format!(
+            "a {truncation} basis of {dims} dimensions and degree {degree} is enumerated from a total-degree basis of {size} terms, above the limit of {limit}"
+        ),
+    }
 }
 
 /// How multi-indices are truncated.
@@ -91,6 +131,15 @@ pub enum Truncation {
         /// The exponent q, in `(0, 1]`.
         q: f64,
     },
+}
+
+impl std::fmt::Display for Truncation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Truncation::TotalDegree => f.write_str("total-degree"),
+            Truncation::Hyperbolic { q } => write!(f, "hyperbolic (q = {q})"),
+        }
+    }
 }
 
 /// A multi-index basis in graded, within-degree lexicographic-descending order (see the
@@ -121,24 +170,251 @@ enum Lookup {
     Map(HashMap<Box<[u16]>, usize>),
 }
 
+/// A count of terms, nodes, entries or bytes that may exceed 128 bits: exact while it fits in a
+/// `u128`, otherwise known by its decimal logarithm.
+///
+/// Displays its digits up to `u64::MAX` and as a power of ten above, e.g. `about 9.05e58` for
+/// C(200, 100), never a saturated value.
+///
+/// ```
+/// use gpcsim::basis::{Count, binomial};
+/// assert_eq!(binomial(10, 3).to_string(), "120");
+/// assert_eq!(binomial(200, 100).to_string(), "about 9.05e58");
+/// assert_eq!(binomial(200, 100).exact(), None); // above 2¹²⁸
+/// assert_eq!(binomial(100, 50).exact(), Some(100891344545564193334812497256));
+/// assert!(binomial(1 << 40, 1000).exceeds(u128::MAX));
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Count(Repr);
+
+/// An exact value as two 64-bit halves (low, high), so that a count (and the errors that hold
+/// one) stays small: 24 bytes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Repr {
+    Exact([u64; 2]),
+    About(f64),
+}
+
+impl Count {
+    /// An exact count.
+    pub fn new(n: u128) -> Self {
+        Self(Repr::Exact([n as u64, (n >> 64) as u64]))
+    }
+
+    /// A count above `u128::MAX` known by its decimal logarithm (a smaller one is not
+    /// representable this way: use [`Count::new`]).
+    pub fn from_log10(log10: f64) -> Self {
+        Self(Repr::About(log10))
+    }
+
+    /// A count from a non-negative floating-point estimate: exact (rounded) below 2¹²⁸, by its
+    /// logarithm above; NaN and negative values count as 0.
+    pub fn from_f64(x: f64) -> Self {
+        if x.is_nan() || x <= 0.0 {
+            Self::new(0)
+        } else if x < 3.0e38 {
+            Self::new(x.round() as u128)
+        } else {
+            Self::from_log10(x.log10())
+        }
+    }
+
+    /// The exact value, when it fits in 128 bits.
+    pub fn exact(&self) -> Option<u128> {
+        match self.0 {
+            Repr::Exact([lo, hi]) => Some(u128::from(lo) | (u128::from(hi) << 64)),
+            Repr::About(_) => None,
+        }
+    }
+
+    /// The decimal logarithm (−∞ for 0).
+    pub fn log10(&self) -> f64 {
+        match (self.exact(), self.0) {
+            (Some(0), _) => f64::NEG_INFINITY,
+            (Some(n), _) => (n as f64).log10(),
+            (None, Repr::About(l)) => l,
+            (None, Repr::Exact(_)) => unreachable!("exact counts have a value"),
+        }
+    }
+
+    /// The value as a float (+∞ beyond `f64::MAX`).
+    pub fn to_f64(&self) -> f64 {
+        match self.exact() {
+            Some(n) => n as f64,
+            None => 10f64.powf(self.log10()),
+        }
+    }
+
+    /// The value, or `u128::MAX` when it does not fit (for comparisons with a limit only).
+    pub fn saturating_u128(&self) -> u128 {
+        self.exact().unwrap_or(u128::MAX)
+    }
+
+    /// Whether the count is above `limit`.
+    pub fn exceeds(&self, limit: u128) -> bool {
+        self.exact().is_none_or(|n| n > limit)
+    }
+
+    /// The product of two counts.
+    pub fn times(self, other: Count) -> Count {
+        match (self.exact(), other.exact()) {
+            (Some(a), Some(b)) => match a.checked_mul(b) {
+                Some(p) => Count::new(p),
+                None => Count::from_log10(self.log10() + other.log10()),
+            },
+            (Some(0), _) | (_, Some(0)) => Count::new(0),
+            _ => Count::from_log10(self.log10() + other.log10()),
+        }
+    }
+
+    /// The sum of two counts.
+    pub fn plus(self, other: Count) -> Count {
+        if let (Some(a), Some(b)) = (self.exact(), other.exact())
+            && let Some(sum) = a.checked_add(b)
+        {
+            return Count::new(sum);
+        }
+        let (hi, lo) = if self.log10() >= other.log10() {
+            (self.log10(), other.log10())
+        } else {
+            (other.log10(), self.log10())
+        };
+        Count::from_log10(hi + (1.0 + 10f64.powf(lo - hi)).log10())
+    }
+}
+
+impl std::fmt::Display for Count {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.exact() {
+            Some(n) if n <= u64::MAX as u128 => write!(f, "{n}"),
+            _ => f.write_str(&about(self.log10())),
+        }
+    }
+}
+
+/// `about 9.05e58` from a decimal logarithm: three significant digits.
+pub(crate) fn about(log10: f64) -> String {
+    if !log10.is_finite() {
+        return "about infinitely many".to_string();
+    }
+    let mut exponent = log10.floor();
+    let mut mantissa = 10f64.powf(log10 - exponent);
+    if (mantissa * 100.0).round() >= 1000.0 {
+        mantissa /= 10.0;
+        exponent += 1.0;
+    }
+    format!("about {mantissa:.2}e{exponent}")
+}
+
+/// A count written as its digits up to 10¹⁵ and as `about 1.23e17` above (for estimates).
+pub(crate) fn approx_f64(x: f64) -> String {
+    if x.is_finite() && x < 1e15 {
+        format!("{}", x.round())
+    } else {
+        about(x.log10())
+    }
+}
+
+/// Bytes in binary units, e.g. `12.0 GiB`, with the exact count of bytes where it is short.
+pub(crate) fn format_bytes(x: f64) -> String {
+    const UNITS: [&str; 7] = ["KiB", "MiB", "GiB", "TiB", "PiB", "EiB", "ZiB"];
+    if x < 1024.0 {
+        return format!("{} bytes", x.round());
+    }
+    let mut value = x / 1024.0;
+    for unit in UNITS {
+        if value < 1024.0 {
+            return format!("{value:.1} {unit}");
+        }
+        value /= 1024.0;
+    }
+    format!("{} bytes", about(x.log10()))
+}
+
+/// [`format_bytes`] of a [`Count`] of bytes, which may be beyond any float.
+pub(crate) fn format_byte_count(c: &Count) -> String {
+    let x = c.to_f64();
+    if x.is_finite() {
+        format_bytes(x)
+    } else {
+        format!("{} bytes", about(c.log10()))
+    }
+}
+
+/// The binomial coefficient C(n, k), exact while it fits in 128 bits, otherwise by its logarithm;
+/// at most ~130 steps of exact arithmetic, then a closed form (no loop over `k`).
+pub fn binomial(n: u128, k: u128) -> Count {
+    if k > n {
+        return Count::new(0);
+    }
+    let k = k.min(n - k);
+    let mut r: u128 = 1;
+    let mut i: u128 = 1;
+    while i <= k {
+        // r = C(n − k + i − 1, i − 1), and r (n − k + i) / i = C(n − k + i, i) is an integer:
+        // with g = gcd(r, i), i/g divides n − k + i, so nothing overflows unless the result does.
+        let g = gcd(r, i);
+        let Some(p) = (r / g).checked_mul((n - k + i) / (i / g)) else {
+            return Count::from_log10(log10_binomial(n as f64, k as f64));
+        };
+        r = p;
+        i += 1;
+    }
+    Count::new(r)
+}
+
+fn gcd(mut a: u128, mut b: u128) -> u128 {
+    while b != 0 {
+        (a, b) = (b, a % b);
+    }
+    a
+}
+
+/// log₁₀ C(n, k) for large arguments (k ≤ n/2): a direct sum for k ≤ 10⁵, Stirling's series
+/// otherwise, written without cancellation.
+fn log10_binomial(n: f64, k: f64) -> f64 {
+    let ln = if k <= 1e5 {
+        (1..=k as u64)
+            .map(|i| ((n - k + i as f64) / i as f64).ln())
+            .sum::<f64>()
+    } else {
+        let m = n - k;
+        // ln C = k ln(n/k) + m ln(n/m) + ½ ln(n / (2π k m)) + O(1/k)
+        k * (n / k).ln() - m * (-k / n).ln_1p()
+            + 0.5 * (n / (2.0 * std::f64::consts::PI * k * m)).ln()
+    };
+    ln / std::f64::consts::LN_10
+}
+
+/// Size C(n+p, p) of the total-degree basis of degree p = `degree` in n = `dims` dimensions, as a
+/// [`Count`]: exact while it fits in 128 bits; computed in at most `min(n, p)` steps (never a
+/// loop over a huge `dims`).
+///
+/// ```
+/// use gpcsim::basis::total_degree_count;
+/// assert_eq!(total_degree_count(4, 4).exact(), Some(70));
+/// assert_eq!(total_degree_count(1_000_000_000_000, 2).to_string(), "about 5.00e23");
+/// assert_eq!(total_degree_count(100, 100).to_string(), "about 9.05e58");
+/// ```
+pub fn total_degree_count(dims: usize, degree: usize) -> Count {
+    binomial(dims as u128 + degree as u128, degree as u128)
+}
+
 /// Size C(n+p, n) = (n+p)! / (n! p!) of the total-degree basis of degree p = `degree` in
 /// n = `dims` dimensions.
 ///
-/// Computed in 128-bit arithmetic that saturates instead of overflowing: a size too large for
-/// `u128` comes out as a huge value (at least `u128::MAX / dims`), never as a wrapped small one.
+/// Saturates at `u128::MAX` instead of overflowing (see [`total_degree_count`] for the size as a
+/// [`Count`]); computed in at most `min(n, p)` steps.
 ///
 /// ```
 /// use gpcsim::basis::total_degree_size;
 /// assert_eq!(total_degree_size(4, 4), 70); // C(8, 4)
 /// assert_eq!(total_degree_size(10, 4), 1001); // C(14, 4)
 /// assert_eq!(total_degree_size(3, 0), 1); // the constant alone
+/// assert_eq!(total_degree_size(200, 100), u128::MAX); // C(300, 100), about 4.16e81
 /// ```
 pub fn total_degree_size(dims: usize, degree: usize) -> u128 {
-    let mut r: u128 = 1;
-    for k in 1..=dims as u128 {
-        r = r.saturating_mul(degree as u128 + k) / k;
-    }
-    r
+    total_degree_count(dims, degree).saturating_u128()
 }
 
 impl Basis {
@@ -147,6 +423,28 @@ impl Basis {
     pub const DEFAULT_LIMIT: usize = 200_000;
     /// Largest supported degree. Degrees are stored in 16 bits; practical degrees are far below.
     pub const MAX_DEGREE: usize = 1000;
+    /// Most memory a basis may take, whatever the limit on terms: 4 GiB of multi-indices (2 bytes
+    /// per dimension and term) and ranking tables (8 bytes per degree and dimension).
+    pub const MAX_BYTES: u64 = 4 << 30;
+
+    /// Memory in bytes of the total-degree basis of `degree` in `dims` dimensions (its
+    /// multi-indices and ranking tables), in floating point so that it cannot overflow.
+    ///
+    /// ```
+    /// use gpcsim::basis::Basis;
+    /// assert_eq!(Basis::bytes_for(4, 4), (70 * 4 * 2 + 5 * 5 * 8) as f64);
+    /// ```
+    pub fn bytes_for(dims: usize, degree: usize) -> f64 {
+        Self::memory(dims, degree).to_f64()
+    }
+
+    /// [`Basis::bytes_for`] as a [`Count`], for sizes beyond any float.
+    pub fn memory(dims: usize, degree: usize) -> Count {
+        let (n, p) = (dims as u128, degree as u128);
+        total_degree_count(dims, degree)
+            .times(Count::new(2 * n))
+            .plus(Count::new(8 * (p + 1)).times(Count::new(n + 1)))
+    }
 
     /// Total-degree basis of degree `degree` in `dims` dimensions: all multi-indices with
     /// |α| ≤ `degree`, C(n+p, n) terms.
@@ -204,14 +502,28 @@ impl Basis {
     /// * [`BasisError::ZeroDimensions`] if `dims == 0`;
     /// * [`BasisError::DegreeTooHigh`] if `degree > Basis::MAX_DEGREE`;
     /// * [`BasisError::InvalidQ`] for [`Truncation::Hyperbolic`] unless 0 < q ≤ 1;
-    /// * [`BasisError::TooLarge`] if the total-degree size is above `limit`.
+    /// * [`BasisError::TooLarge`] if the total-degree size is above `limit`;
+    /// * [`BasisError::TooMuchMemory`] if the basis would take more than [`Basis::MAX_BYTES`];
+    /// * [`BasisError::OutOfMemory`] if its memory cannot be reserved.
+    ///
+    /// All of these are decided in closed form before anything is allocated.
     ///
     /// ```
-    /// use gpcsim::basis::{Basis, BasisError, Truncation};
+    /// use gpcsim::basis::{Basis, BasisError, Count, Truncation};
     /// let err = Basis::with_limit(10, 4, Truncation::TotalDegree, 1000).unwrap_err();
     /// assert_eq!(
     ///     err,
-    ///     BasisError::TooLarge { dims: 10, degree: 4, size: 1001, limit: 1000 }
+    ///     BasisError::TooLarge {
+    ///         dims: 10,
+    ///         degree: 4,
+    ///         truncation: Truncation::TotalDegree,
+    ///         size: Count::new(1001),
+    ///         limit: 1000
+    ///     }
+    /// );
+    /// assert_eq!(
+    ///     err.to_string(),
+    ///     "a basis of 10 dimensions and degree 4 has 1001 terms, above the limit of 1000"
     /// );
     /// ```
     pub fn with_limit(
@@ -234,17 +546,38 @@ impl Basis {
         {
             return Err(BasisError::InvalidQ { q });
         }
-        // The total-degree size bounds every q-norm basis of the same degree.
-        let size = total_degree_size(dims, degree);
-        if size > limit as u128 {
+        // The total-degree size bounds every q-norm basis of the same degree. Of the limit on
+        // terms and the one on memory, the tighter is reported.
+        let size = total_degree_count(dims, degree);
+        let memory = Self::memory(dims, degree);
+        let limit_memory = 2.0 * limit as f64 * dims as f64;
+        let too_large = size.exceeds(limit as u128);
+        let too_much = memory.exceeds(Self::MAX_BYTES as u128);
+        if too_much && (!too_large || limit_memory > Self::MAX_BYTES as f64) {
+            return Err(BasisError::TooMuchMemory {
+                dims,
+                degree,
+                size,
+                bytes: memory,
+            });
+        }
+        if too_large {
             return Err(BasisError::TooLarge {
                 dims,
                 degree,
+                truncation,
                 size,
                 limit,
             });
         }
-        let mut indices = Vec::with_capacity(size as usize * dims);
+        // Both fit: size * dims * 2 <= MAX_BYTES.
+        let entries = size.saturating_u128() as usize * dims;
+        let mut indices = Vec::new();
+        indices
+            .try_reserve_exact(entries)
+            .map_err(|_| BasisError::OutOfMemory {
+                bytes: memory.to_f64(),
+            })?;
         let mut degree_start = Vec::with_capacity(degree + 2);
         let mut current = vec![0u16; dims];
         for g in 0..=degree {
@@ -482,5 +815,90 @@ mod tests {
             Basis::total_degree(40, 20),
             Err(BasisError::TooLarge { .. })
         ));
+    }
+
+    #[test]
+    fn sizes_are_closed_form_and_never_saturate() {
+        // Against Pascal's rule for small arguments.
+        for n in 0..40u128 {
+            for k in 0..=n {
+                let expected = if k == 0 || k == n {
+                    1
+                } else {
+                    binomial(n - 1, k - 1).exact().unwrap() + binomial(n - 1, k).exact().unwrap()
+                };
+                assert_eq!(binomial(n, k).exact(), Some(expected), "C({n}, {k})");
+            }
+        }
+        // Exact up to the last value that fits: C(130, 65) ~ 9.5e37 < 2^128.
+        assert_eq!(
+            binomial(130, 65).exact(),
+            Some(95067625827960698145584333020095113100)
+        );
+        // Beyond 128 bits: by the logarithm, written as a power of ten.
+        let c = total_degree_count(100, 100); // C(200, 100) = 9.0549e58
+        assert_eq!(c.exact(), None);
+        assert!((c.log10() - 58.956_881_330_608_67).abs() < 1e-9);
+        assert_eq!(c.to_string(), "about 9.05e58");
+        // Huge dims: no loop over dimensions (this would take hours otherwise).
+        let t = std::time::Instant::now();
+        let c = total_degree_count(usize::MAX, 1000);
+        assert!(c.exceeds(u128::MAX) && c.log10() > 10_000.0);
+        assert_eq!(
+            total_degree_count(1_000_000_000_000, 2).exact(),
+            Some(500_000_000_001_500_000_000_001)
+        );
+        assert!(t.elapsed().as_secs_f64() < 0.5);
+        // Stirling branch against the direct sum where both apply.
+        let (n, k) = (1e7, 2e5);
+        let direct: f64 = (1..=k as u64)
+            .map(|i| ((n - k + i as f64) / i as f64).log10())
+            .sum();
+        assert!((log10_binomial(n, k) - direct).abs() < 1e-6 * direct);
+        assert_eq!(
+            Count::new(18_446_744_073_709_551_615).to_string(),
+            "18446744073709551615"
+        );
+        assert_eq!(
+            Count::new(18_446_744_073_709_551_616).to_string(),
+            "about 1.84e19"
+        );
+        assert_eq!(about(2.999_999_9), "about 1.00e3");
+    }
+
+    #[test]
+    fn huge_requests_are_refused_at_once() {
+        let t = std::time::Instant::now();
+        // Degree 0 has one term but 10^12 dimensions of it: memory, not terms, refuses it.
+        let err = Basis::with_limit(1_000_000_000_000, 0, Truncation::TotalDegree, usize::MAX)
+            .unwrap_err();
+        assert!(matches!(err, BasisError::TooMuchMemory { .. }), "{err}");
+        assert!(err.to_string().contains("TiB"), "{err}");
+        // Beyond any float, still a power of ten.
+        let err =
+            Basis::with_limit(usize::MAX, 1000, Truncation::TotalDegree, usize::MAX).unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("(about 2.07e16698 terms) would take about 7.62e16717 bytes"),
+            "{err}"
+        );
+        // Here even the limit of 200,000 terms would not fit in memory: memory is reported.
+        let err = Basis::total_degree(1_000_000_000_000, 2).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "the multi-indices of a basis of 1000000000000 dimensions and degree 2 (about 5.00e23 terms) would take about 1.00e36 bytes, above the limit of 4.0 GiB"
+        );
+        // Otherwise the limit on terms.
+        let err = Basis::total_degree(1_000, 2).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "a basis of 1000 dimensions and degree 2 has 501501 terms, above the limit of 200000"
+        );
+        let err = Basis::hyperbolic(200, 100, 0.5).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "a hyperbolic (q = 0.5) basis of 200 dimensions and degree 100 is enumerated from a total-degree basis of about 4.16e81 terms, above the limit of 200000"
+        );
+        assert!(t.elapsed().as_secs_f64() < 0.5);
     }
 }
