@@ -77,6 +77,31 @@ pub enum DistributionError {
         /// The shape β given.
         beta: f64,
     },
+    /// The shape of a gamma distribution is above 10⁶ + 1, beyond which its Laguerre rules
+    /// (α = shape − 1, see [`Family::MAX_LAGUERRE_ALPHA`]) lose accuracy.
+    #[error(
+        "gamma shape must be at most {} (its Laguerre Gauss rules lose accuracy beyond), got {}",
+        crate::family::show_parameter(Family::MAX_LAGUERRE_ALPHA + 1.0),
+        crate::family::show_parameter(*.shape)
+    )]
+    ShapeTooLarge {
+        /// The shape given.
+        shape: f64,
+    },
+    /// A shape parameter of a beta distribution is outside `[10⁻⁶, 1001]`, where its Jacobi
+    /// rules (a = β − 1, b = α − 1, see [`Family::jacobi`]) keep their accuracy.
+    #[error(
+        "beta {name} must lie in [{}, {}] (its Jacobi Gauss rules lose accuracy outside), got {}",
+        crate::family::show_parameter(1e-6), // Family::MIN_JACOBI_PARAMETER + 1, without its rounding
+        crate::family::show_parameter(Family::MAX_JACOBI_PARAMETER + 1.0),
+        crate::family::show_parameter(*.value)
+    )]
+    BetaParameterOutOfRange {
+        /// `"alpha"` or `"beta"`.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+    },
     /// [`Distribution::inverse_cdf`] was given a probability outside `[0, 1]` (or NaN).
     #[error("probability must lie in [0, 1], got {p}")]
     ProbabilityOutOfRange {
@@ -179,17 +204,27 @@ pub struct Gamma {
 }
 
 impl Gamma {
-    /// A gamma distribution; requires `shape > 0` and `scale > 0`, both finite.
+    /// A gamma distribution; requires `0 < shape ≤ 10⁶ + 1` and `scale > 0`, both finite (the
+    /// shape's bound is that of its Laguerre family, [`Family::MAX_LAGUERRE_ALPHA`] + 1).
     ///
     /// # Errors
     ///
-    /// [`DistributionError::NotFinite`], [`DistributionError::NonPositiveShape`] or
-    /// [`DistributionError::NonPositiveScale`].
+    /// [`DistributionError::NotFinite`], [`DistributionError::NonPositiveShape`],
+    /// [`DistributionError::ShapeTooLarge`] or [`DistributionError::NonPositiveScale`].
+    ///
+    /// ```
+    /// use gpcsim::distribution::{DistributionError, Gamma};
+    /// assert!(Gamma::new(50.0, 1.0).is_ok());
+    /// assert_eq!(Gamma::new(1e16, 1.0), Err(DistributionError::ShapeTooLarge { shape: 1e16 }));
+    /// ```
     pub fn new(shape: f64, scale: f64) -> Result<Self, DistributionError> {
         let shape = finite("shape", shape)?;
         let scale = finite("scale", scale)?;
         if shape <= 0.0 {
             return Err(DistributionError::NonPositiveShape { shape });
+        }
+        if Family::laguerre(shape - 1.0).is_err() {
+            return Err(DistributionError::ShapeTooLarge { shape });
         }
         if scale <= 0.0 {
             return Err(DistributionError::NonPositiveScale { scale });
@@ -216,12 +251,13 @@ pub struct Beta {
 }
 
 impl Beta {
-    /// A beta distribution; requires `alpha > 0`, `beta > 0` and `low < high`, all finite.
+    /// A beta distribution; requires `alpha` and `beta` in `[10⁻⁶, 1001]` (the range of its
+    /// Jacobi family, [`Family::jacobi`], shifted by one) and `low < high`, all finite.
     ///
     /// # Errors
     ///
-    /// [`DistributionError::NotFinite`], [`DistributionError::NonPositiveBetaParameter`] or
-    /// [`DistributionError::EmptyInterval`].
+    /// [`DistributionError::NotFinite`], [`DistributionError::NonPositiveBetaParameter`],
+    /// [`DistributionError::BetaParameterOutOfRange`] or [`DistributionError::EmptyInterval`].
     ///
     /// ```
     /// use gpcsim::distribution::{Beta, Distribution};
@@ -237,6 +273,12 @@ impl Beta {
         let high = finite("high", high)?;
         if alpha <= 0.0 || beta <= 0.0 {
             return Err(DistributionError::NonPositiveBetaParameter { alpha, beta });
+        }
+        for (name, value) in [("alpha", alpha), ("beta", beta)] {
+            let exponent = value - 1.0;
+            if !(Family::MIN_JACOBI_PARAMETER..=Family::MAX_JACOBI_PARAMETER).contains(&exponent) {
+                return Err(DistributionError::BetaParameterOutOfRange { name, value });
+            }
         }
         if low >= high {
             return Err(DistributionError::EmptyInterval { low, high });
@@ -527,6 +569,41 @@ mod tests {
         assert!(Uniform::new(-1.0, 2.0).is_ok());
         assert!(Gamma::new(2.0, 3.0).is_ok());
         assert!(Beta::new(2.0, 3.0, -1.0, 4.0).is_ok());
+    }
+
+    #[test]
+    fn shapes_are_limited_to_the_ranges_of_their_families() {
+        // Gamma(k) has Laguerre alpha = k - 1, at most 1e6.
+        assert!(Gamma::new(1e6 + 1.0, 1.0).is_ok());
+        assert_eq!(
+            Gamma::new(1e16, 2.0).unwrap_err().to_string(),
+            "gamma shape must be at most 1000001 (its Laguerre Gauss rules lose accuracy beyond), got 1e16"
+        );
+        // Beta(alpha, beta) has Jacobi exponents beta - 1 and alpha - 1, in [-1 + 1e-6, 1000].
+        assert!(Beta::new(1e-6, 1001.0, 0.0, 1.0).is_ok());
+        assert_eq!(
+            Beta::new(2.0, 1e20, 0.0, 1.0).unwrap_err(),
+            DistributionError::BetaParameterOutOfRange {
+                name: "beta",
+                value: 1e20
+            }
+        );
+        assert!(matches!(
+            Beta::new(1e-9, 2.0, 0.0, 1.0),
+            Err(DistributionError::BetaParameterOutOfRange { name: "alpha", .. })
+        ));
+        assert_eq!(
+            Beta::new(1e-9, 2.0, 0.0, 1.0).unwrap_err().to_string(),
+            "beta alpha must lie in [1e-6, 1001] (its Jacobi Gauss rules lose accuracy outside), got 1e-9"
+        );
+        // Every accepted distribution's family is valid, so its Gauss rules can be built.
+        for d in [
+            Distribution::from(Gamma::new(1e6 + 1.0, 1.0).unwrap()),
+            Beta::new(1e-6, 1001.0, 0.0, 1.0).unwrap().into(),
+            Beta::new(1001.0, 1e-6, 0.0, 1.0).unwrap().into(),
+        ] {
+            assert!(d.family().validate().is_ok(), "{d:?}");
+        }
     }
 
     #[test]

@@ -45,21 +45,22 @@ pub enum Family {
     Hermite,
     /// Legendre polynomials Pₖ, orthogonal for U(−1, 1).
     Legendre,
-    /// Generalized Laguerre polynomials L⁽ᵅ⁾ₖ, orthogonal for Gamma(α + 1, 1); α > −1.
+    /// Generalized Laguerre polynomials L⁽ᵅ⁾ₖ, orthogonal for Gamma(α + 1, 1); −1 < α ≤ 10⁶
+    /// ([`Family::MAX_LAGUERRE_ALPHA`]).
     ///
     /// Build it with [`Family::laguerre`], which checks the parameter.
     Laguerre {
-        /// The parameter α > −1 (the Gamma shape minus one).
+        /// The parameter α, −1 < α ≤ 10⁶ (the Gamma shape minus one).
         alpha: f64,
     },
     /// Jacobi polynomials `P^(a,b)_k`, orthogonal for the weight (1 − x)ᵃ (1 + x)ᵇ on `[−1, 1]`;
-    /// a, b > −1.
+    /// −1 + 10⁻⁶ ≤ a, b ≤ 10³ ([`Family::MIN_JACOBI_PARAMETER`], [`Family::MAX_JACOBI_PARAMETER`]).
     ///
     /// Build it with [`Family::jacobi`], which checks the parameters.
     Jacobi {
-        /// Exponent a > −1 of (1 − x).
+        /// Exponent a of (1 − x), within the range of [`Family::jacobi`].
         a: f64,
-        /// Exponent b > −1 of (1 + x).
+        /// Exponent b of (1 + x), within the range of [`Family::jacobi`].
         b: f64,
     },
 }
@@ -68,20 +69,47 @@ pub enum Family {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum FamilyError {
-    /// The Laguerre parameter α is not finite or not > −1.
-    #[error("Laguerre alpha must be finite and > -1, got {alpha}")]
+    /// The Laguerre parameter α is not finite or outside `(−1, Family::MAX_LAGUERRE_ALPHA]`.
+    #[error(
+        "Laguerre alpha = {} is outside (-1, {}], where its Gauss rules keep their accuracy",
+        show_parameter(*.alpha),
+        show_parameter(Family::MAX_LAGUERRE_ALPHA)
+    )]
     LaguerreAlpha {
         /// The parameter given.
         alpha: f64,
     },
-    /// A Jacobi parameter is not finite or not > −1.
-    #[error("Jacobi parameters must be finite and > -1, got a = {a}, b = {b}")]
+    /// A Jacobi parameter is not finite or outside
+    /// `[Family::MIN_JACOBI_PARAMETER, Family::MAX_JACOBI_PARAMETER]`.
+    #[error(
+        "Jacobi parameters a = {}, b = {}: each must lie in [{}, {}], where the Gauss rules keep their accuracy",
+        show_parameter(*.a),
+        show_parameter(*.b),
+        show_parameter(Family::MIN_JACOBI_PARAMETER),
+        show_parameter(Family::MAX_JACOBI_PARAMETER)
+    )]
     JacobiParameters {
         /// The exponent a given.
         a: f64,
         /// The exponent b given.
         b: f64,
     },
+}
+
+/// A parameter value for a message: its shortest digits for ordinary magnitudes, and
+/// exponent notation (`1e16`, `1e-9`) for values at or above 10⁷ or below 10⁻⁴.
+///
+/// ```
+/// use gpcsim::family::show_parameter;
+/// assert_eq!(show_parameter(0.5), "0.5");
+/// assert_eq!(show_parameter(1e16), "1e16");
+/// ```
+pub fn show_parameter(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && (x.abs() >= 1e7 || x.abs() < 1e-4) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
 }
 
 /// Monic recurrence coefficients α₀, …, αₙ₋₁ and β₀, …, βₙ₋₁ (see the
@@ -96,35 +124,87 @@ pub struct Recurrence {
 }
 
 impl Family {
+    /// Largest Laguerre α accepted: 10⁶.
+    ///
+    /// The Jacobi matrix of Laguerre(α) has diagonal 2k + α + 1 while its eigenvalues spread over
+    /// about √α, so Golub–Welsch loses about ε √α of relative accuracy in the nodes about the mean;
+    /// at α = 10⁶ a rule's weights still sum to 1 and its first two moments are right to 10⁻¹³
+    /// (up to [`GaussRule::MAX_POINTS`](crate::quadrature::GaussRule::MAX_POINTS) points), at
+    /// α = 10¹⁶ its first central moment is wrong by 100 %. A Gamma(k, θ) input has α = k − 1.
+    pub const MAX_LAGUERRE_ALPHA: f64 = 1e6;
+    /// Largest Jacobi exponent a or b accepted: 10³. Above, the measure concentrates at one end
+    /// and the rules lose accuracy as ε·max(a, b); at 10³ their moments are right to 10⁻¹³, at
+    /// 10⁵ only to 10⁻¹², at 10²⁰ the weights sum to 2.4.
+    pub const MAX_JACOBI_PARAMETER: f64 = 1e3;
+    /// Smallest Jacobi exponent a or b accepted: −1 + 10⁻⁶. Closer to −1 the weight's endpoint
+    /// singularity makes the rules' moments wrong (to 10⁻⁶ at −1 + 10⁻¹⁵); from −1 + 10⁻⁶ on they
+    /// are right to 10⁻¹⁰ (up to 2000 points).
+    pub const MIN_JACOBI_PARAMETER: f64 = -1.0 + 1e-6;
+
     /// A generalized Laguerre family, validated.
     ///
     /// # Errors
     ///
-    /// [`FamilyError::LaguerreAlpha`] unless `alpha` is finite and > −1.
+    /// [`FamilyError::LaguerreAlpha`] unless `alpha` is finite, > −1 and at most
+    /// [`Family::MAX_LAGUERRE_ALPHA`].
     ///
     /// ```
     /// use gpcsim::family::{Family, FamilyError};
     /// assert_eq!(Family::laguerre(0.5), Ok(Family::Laguerre { alpha: 0.5 }));
     /// assert_eq!(Family::laguerre(-1.0), Err(FamilyError::LaguerreAlpha { alpha: -1.0 }));
+    /// assert_eq!(
+    ///     Family::laguerre(1e16).unwrap_err().to_string(),
+    ///     "Laguerre alpha = 1e16 is outside (-1, 1000000], where its Gauss rules keep their accuracy"
+    /// );
     /// ```
     pub fn laguerre(alpha: f64) -> Result<Self, FamilyError> {
-        if alpha.is_finite() && alpha > -1.0 {
-            Ok(Family::Laguerre { alpha })
-        } else {
-            Err(FamilyError::LaguerreAlpha { alpha })
-        }
+        let family = Family::Laguerre { alpha };
+        family.validate().map(|()| family)
     }
 
     /// A Jacobi family, validated.
     ///
     /// # Errors
     ///
-    /// [`FamilyError::JacobiParameters`] unless `a` and `b` are finite and > −1.
+    /// [`FamilyError::JacobiParameters`] unless `a` and `b` are finite and within
+    /// `[Family::MIN_JACOBI_PARAMETER, Family::MAX_JACOBI_PARAMETER]`.
+    ///
+    /// ```
+    /// use gpcsim::family::Family;
+    /// assert!(Family::jacobi(0.5, -0.5).is_ok());
+    /// assert!(Family::jacobi(1e20, 0.0).is_err());
+    /// assert!(Family::jacobi(-1.0, 0.0).is_err());
+    /// ```
     pub fn jacobi(a: f64, b: f64) -> Result<Self, FamilyError> {
-        if a.is_finite() && b.is_finite() && a > -1.0 && b > -1.0 {
-            Ok(Family::Jacobi { a, b })
-        } else {
-            Err(FamilyError::JacobiParameters { a, b })
+        let family = Family::Jacobi { a, b };
+        family.validate().map(|()| family)
+    }
+
+    /// Checks the parameters of a family built directly from its variant: the ranges of
+    /// [`Family::laguerre`] and [`Family::jacobi`]. Gauss rules are built only for valid
+    /// families.
+    ///
+    /// # Errors
+    ///
+    /// [`FamilyError::LaguerreAlpha`] or [`FamilyError::JacobiParameters`].
+    pub fn validate(&self) -> Result<(), FamilyError> {
+        match *self {
+            Family::Hermite | Family::Legendre => Ok(()),
+            Family::Laguerre { alpha } => {
+                if alpha > -1.0 && alpha <= Self::MAX_LAGUERRE_ALPHA {
+                    Ok(())
+                } else {
+                    Err(FamilyError::LaguerreAlpha { alpha })
+                }
+            }
+            Family::Jacobi { a, b } => {
+                let range = Self::MIN_JACOBI_PARAMETER..=Self::MAX_JACOBI_PARAMETER;
+                if range.contains(&a) && range.contains(&b) {
+                    Ok(())
+                } else {
+                    Err(FamilyError::JacobiParameters { a, b })
+                }
+            }
         }
     }
 
@@ -341,7 +421,32 @@ mod tests {
     #[test]
     fn invalid_parameters_are_refused() {
         assert!(Family::laguerre(-1.0).is_err());
+        assert!(Family::laguerre(f64::NAN).is_err());
+        assert!(Family::laguerre(f64::INFINITY).is_err());
         assert!(Family::jacobi(0.0, -2.0).is_err());
         assert!(Family::jacobi(f64::NAN, 0.0).is_err());
+    }
+
+    #[test]
+    fn parameter_ranges_are_inclusive_where_documented() {
+        assert!(Family::laguerre(Family::MAX_LAGUERRE_ALPHA).is_ok());
+        assert!(Family::laguerre(-0.999_999_999).is_ok());
+        assert!(Family::laguerre(1.000_001e6).is_err());
+        let (lo, hi) = (Family::MIN_JACOBI_PARAMETER, Family::MAX_JACOBI_PARAMETER);
+        assert!(Family::jacobi(lo, hi).is_ok());
+        assert!(Family::jacobi(hi, lo).is_ok());
+        assert!(Family::jacobi(-0.999_999_9, 0.0).is_err());
+        assert!(Family::jacobi(0.0, 1000.5).is_err());
+        // The variants can be built directly; validate() applies the same ranges.
+        assert!(Family::Laguerre { alpha: 1e16 }.validate().is_err());
+        assert!(Family::Jacobi { a: 1e20, b: 0.0 }.validate().is_err());
+        assert_eq!(
+            Family::Jacobi { a: 1e20, b: 0.0 }
+                .validate()
+                .unwrap_err()
+                .to_string(),
+            "Jacobi parameters a = 1e20, b = 0: each must lie in [-0.999999, 1000], where the Gauss rules keep their accuracy"
+        );
+        assert!(Family::Hermite.validate().is_ok());
     }
 }

@@ -24,3 +24,10 @@ pub const WEIGHT_SUM: f64 = 1e-13;
 
 /// Monte Carlo estimates agree with the truth within this many standard errors.
 pub const MC_STANDARD_ERRORS: f64 = 4.0;
+
+/// A computed Gauss rule checks itself against its measure (weights sum to 1, mean and variance
+/// of the nodes equal the recurrence's closed forms, relative to the standard deviation) to
+/// this, and is refused beyond it. Within the families' documented parameter ranges and up to
+/// 2000 points the worst measured error is 10⁻¹⁰ (Jacobi exponents near −1 + 10⁻⁶); rules
+/// outside lose far more (10⁻⁸ for Laguerre α = 10¹⁶, 100 % for Jacobi a = 10²⁰).
+pub const GAUSS_SELF_CHECK: f64 = 1e-9;

@@ -21,6 +21,7 @@
 //! exactness*, Constr. Approx. 15 (1999) 499–522.
 
 use super::{GaussRule, QuadratureError, TensorRule};
+use crate::basis::{Count, binomial as binomial_count};
 use crate::family::Family;
 use std::collections::HashMap;
 
@@ -29,39 +30,55 @@ fn binomial(n: usize, k: usize) -> f64 {
     (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
 }
 
-/// Upper bound on the Smolyak grid's nodes (before merging): `Σ_l Π_i l_i` over the
-/// combination's multi-indices, by a convolution over dimensions (no enumeration); saturates at
-/// `u128::MAX`, and is 0 for no dimensions.
+/// Largest grid level: level ℓ needs the Gauss rule of ℓ + 1 points, so
+/// `GaussRule::MAX_POINTS − 1` = 1999.
+pub const MAX_LEVEL: usize = GaussRule::MAX_POINTS - 1;
+
+/// Upper bound on the Smolyak grid's nodes (before merging), as a [`Count`] that never
+/// saturates: `Σ_l Π_i l_i` over the combination's multi-indices, in closed form.
+///
+/// With `q = d + ℓ`, the sum of `Π l_i` over `l ≥ 1` with `|l| = m` is `C(m + d − 1, 2d − 1)` (the
+/// coefficient of xᵐ in (x / (1 − x)²)ᵈ), so the bound is
+///
+/// ```text
+/// Σ_{m = max(d, ℓ+1)}^{d+ℓ} C(m + d − 1, 2d − 1)
+/// ```
+///
+/// a sum of `min(d, ℓ + 1)` binomials; nothing of size `ℓ` is allocated. 0 for no dimensions.
+///
+/// ```
+/// use gpcsim::quadrature::smolyak::smolyak_size_count;
+/// assert_eq!(smolyak_size_count(1, usize::MAX).exact(), Some(1 << 64)); // the (ℓ+1)-point rule
+/// assert_eq!(smolyak_size_count(4, 1 << 62).to_string(), "about 3.52e127");
+/// ```
+pub fn smolyak_size_count(dims: usize, level: usize) -> Count {
+    if dims == 0 {
+        return Count::new(0);
+    }
+    let (d, l) = (dims as u128, level as u128);
+    let q = d + l;
+    let low = d.max(l + 1);
+    let terms = q - low + 1; // min(d, l + 1)
+    let term = |m: u128| binomial_count(m + d - 1, 2 * d - 1);
+    if terms <= 64 {
+        (low..=q).fold(Count::new(0), |acc, m| acc.plus(term(m)))
+    } else {
+        // Beyond 64 terms every term is far above 2^128; the largest (m = q) times their
+        // number is still an upper bound.
+        term(q).times(Count::new(terms))
+    }
+}
+
+/// [`smolyak_size_count`] as a `u128`, saturating at `u128::MAX`.
 ///
 /// ```
 /// use gpcsim::quadrature::smolyak::smolyak_size_bound;
 /// assert_eq!(smolyak_size_bound(1, 3), 4); // the 4-point rule
 /// assert_eq!(smolyak_size_bound(6, 2), 91);
+/// assert_eq!(smolyak_size_bound(3, usize::MAX), u128::MAX); // at once, no allocation
 /// ```
 pub fn smolyak_size_bound(dims: usize, level: usize) -> u128 {
-    if dims == 0 {
-        return 0;
-    }
-    let q = dims + level;
-    // ways[m] = sum over l in N_{>=1}^k with |l| = m of prod l_i, for k dims so far.
-    let mut ways: Vec<u128> = (0..=q).map(|m| m as u128).collect();
-    ways[0] = 0;
-    for _ in 1..dims {
-        let mut next = vec![0u128; q + 1];
-        for (m, &w) in ways.iter().enumerate() {
-            if w == 0 {
-                continue;
-            }
-            for (l, slot) in next.iter_mut().enumerate().take(q + 1).skip(m + 1) {
-                *slot = slot.saturating_add(w.saturating_mul((l - m) as u128));
-            }
-        }
-        ways = next;
-    }
-    let low = dims.max((q + 1).saturating_sub(dims));
-    ways[low..=q]
-        .iter()
-        .fold(0u128, |acc, &w| acc.saturating_add(w))
+    smolyak_size_count(dims, level).saturating_u128()
 }
 
 /// The Smolyak rule of grid level `level` over `families` (see the module); refuses grids whose
@@ -70,7 +87,8 @@ pub fn smolyak_size_bound(dims: usize, level: usize) -> u128 {
 ///
 /// # Errors
 ///
-/// [`QuadratureError::TooLarge`] if [`smolyak_size_bound`] exceeds `limit`; those of
+/// [`QuadratureError::SmolyakLevelTooHigh`] above [`MAX_LEVEL`];
+/// [`QuadratureError::TooLarge`] if [`smolyak_size_count`] exceeds `limit`; those of
 /// [`GaussRule::new`].
 ///
 /// ```
@@ -100,8 +118,14 @@ pub fn smolyak_rule(
             dims: 0,
         });
     }
-    let estimated = smolyak_size_bound(d, level);
-    if estimated > limit as u128 {
+    if level > MAX_LEVEL {
+        return Err(QuadratureError::SmolyakLevelTooHigh {
+            level,
+            max: MAX_LEVEL,
+        });
+    }
+    let estimated = smolyak_size_count(d, level);
+    if estimated.exceeds(limit as u128) {
         return Err(QuadratureError::TooLarge {
             points: estimated,
             limit,
@@ -109,6 +133,18 @@ pub fn smolyak_rule(
     }
     let q = d + level;
     let max_points = level + 1;
+    if d == 1 {
+        // One dimension: the combination is the (ℓ+1)-point rule alone; build only that one.
+        let mut rule = TensorRule::new(&[GaussRule::new(families[0], max_points)?])?;
+        for x in &mut rule.nodes {
+            *x += 0.0; // -0.0 and 0.0 are the same node
+        }
+        let keep: Vec<bool> = rule.weights.iter().map(|&w| w != 0.0).collect();
+        let mut k = keep.iter();
+        rule.nodes.retain(|_| *k.next().unwrap_or(&true));
+        rule.weights.retain(|&w| w != 0.0);
+        return Ok(rule);
+    }
     let rules: Vec<Vec<GaussRule>> = families
         .iter()
         .map(|&f| (1..=max_points).map(|n| GaussRule::new(f, n)).collect())
@@ -255,5 +291,58 @@ mod tests {
         assert!(six.len() < 729 / 5, "{}", six.len());
         // Bound by enumeration for small cases: level 1 in 2-D is 2x1 + 1x2 + 1x1 = 5 nodes.
         assert_eq!(smolyak_size_bound(2, 1), 5);
+    }
+
+    /// The previous bound, by convolution over dimensions, for comparison.
+    fn bound_by_convolution(dims: usize, level: usize) -> u128 {
+        let q = dims + level;
+        let mut ways: Vec<u128> = (0..=q).map(|m| m as u128).collect();
+        ways[0] = 0;
+        for _ in 1..dims {
+            let mut next = vec![0u128; q + 1];
+            for (m, &w) in ways.iter().enumerate() {
+                for (l, slot) in next.iter_mut().enumerate().skip(m + 1) {
+                    *slot += w * (l - m) as u128;
+                }
+            }
+            ways = next;
+        }
+        let low = dims.max((q + 1).saturating_sub(dims));
+        ways[low..=q].iter().sum()
+    }
+
+    #[test]
+    fn closed_form_bound_matches_the_convolution_and_never_allocates() {
+        for dims in 1..=7 {
+            for level in 0..=12 {
+                assert_eq!(
+                    smolyak_size_bound(dims, level),
+                    bound_by_convolution(dims, level),
+                    "d = {dims}, level {level}"
+                );
+            }
+        }
+        let t = std::time::Instant::now();
+        assert_eq!(smolyak_size_bound(1, usize::MAX), 1 << 64);
+        assert_eq!(smolyak_size_bound(4, usize::MAX), u128::MAX);
+        assert!((smolyak_size_count(4, usize::MAX).log10() - 131.761_067_5).abs() < 1e-6);
+        assert!(smolyak_size_count(1_000_000, 1_000_000).exceeds(u128::MAX));
+        assert!(t.elapsed().as_secs_f64() < 0.5);
+    }
+
+    #[test]
+    fn huge_levels_are_refused_at_once() {
+        let t = std::time::Instant::now();
+        let err = smolyak_rule(&[Family::Hermite], usize::MAX, usize::MAX).unwrap_err();
+        assert!(
+            matches!(err, QuadratureError::SmolyakLevelTooHigh { .. }),
+            "{err}"
+        );
+        let err = smolyak_rule(&[Family::Hermite; 3], 500, 10_000_000).unwrap_err();
+        assert!(matches!(err, QuadratureError::TooLarge { .. }), "{err}");
+        assert!(t.elapsed().as_secs_f64() < 0.5);
+        // The largest level in one dimension builds only the 1000-point rule.
+        let rule = smolyak_rule(&[Family::Legendre], MAX_LEVEL, usize::MAX).unwrap();
+        assert_eq!(rule.len(), GaussRule::MAX_POINTS);
     }
 }
