@@ -26,7 +26,7 @@
 //! O. P. Le Maître, O. M. Knio, *Spectral Methods for Uncertainty Quantification*, Springer 2010,
 //! §5.2 (Galerkin tensors and their sparsity).
 
-use crate::basis::Basis;
+use crate::basis::{Basis, Count, approx_f64, format_bytes};
 use crate::family::Family;
 use crate::quadrature::GaussRule;
 use rayon::prelude::*;
@@ -59,21 +59,142 @@ pub enum TensorError {
         /// Dimension of the basis of slot 0.
         expected: usize,
     },
-    /// [`TensorBuilder::build_with_limit`]: the estimated size is above the limit.
+    /// More slots than [`TensorBuilder::MAX_ORDER`].
     #[error(
-        "tensor would take about {bytes} bytes ({nnz} nonzeros estimated), above the limit of {limit} bytes"
+        "a Galerkin tensor of order {order} is above the maximum order {max}: its 1-D factor tables hold (p+1)^order entries and its nonzeros grow as M^(order-1), and Galerkin needs only order 3 (products of more factors are chained through third-order tensors)"
+    )]
+    OrderTooHigh {
+        /// Number of slots given.
+        order: usize,
+        /// The maximum, [`TensorBuilder::MAX_ORDER`].
+        max: usize,
+    },
+    /// The one-dimensional factor tables would be too large or too slow to compute.
+    #[error("{}", tables_message(*.order, .entries, *.points, *.families))]
+    TablesTooLarge {
+        /// The tensor's order.
+        order: usize,
+        /// Entries of one table: the product over slots of (largest degree + 1).
+        entries: Count,
+        /// Gauss points of the rule that computes each entry.
+        points: usize,
+        /// Number of distinct families, one table each.
+        families: usize,
+    },
+    /// [`TensorBuilder::build_with_limits`]: the estimated size is above the limit.
+    #[error(
+        "the tensor would take about {} ({} nonzeros estimated), above the limit of {}",
+        format_bytes(*.bytes),
+        approx_f64(*.nnz),
+        format_bytes(*.limit)
     )]
     TooLarge {
         /// Estimated number of nonzeros.
-        nnz: u64,
+        nnz: f64,
         /// Estimated size in bytes.
-        bytes: u64,
+        bytes: f64,
         /// The limit in bytes.
-        limit: u64,
+        limit: f64,
+    },
+    /// [`TensorBuilder::build_with_limits`]: enumerating the nonzeros would take too long.
+    #[error(
+        "building the tensor would take {} enumeration steps, above the limit of {}",
+        approx_f64(*.work),
+        approx_f64(*.limit)
+    )]
+    TooSlow {
+        /// Estimated steps: index combinations visited times dimensions, plus nonzeros.
+        work: f64,
+        /// The limit.
+        limit: f64,
     },
     /// The one-dimensional Gauss rule could not be built.
     #[error(transparent)]
     Quadrature(#[from] crate::quadrature::QuadratureError),
+}
+
+fn tables_message(order: usize, entries: &Count, points: usize, families: usize) -> String {
+    let bytes = entries.to_f64() * 8.0 * families as f64;
+    let per = if families == 1 {
+        String::new()
+    } else {
+        format!(" for each of {families} families")
+    };
+    if entries.exceeds(TensorBuilder::MAX_TABLE_ENTRIES as u128)
+        || bytes > TensorBuilder::MAX_TABLE_ENTRIES as f64 * 8.0
+    {
+        format!(
+            "the 1-D factors of this order-{order} tensor fill a table of {entries} entries{per} ({}), above the limit of {} entries",
+            format_bytes(bytes),
+            TensorBuilder::MAX_TABLE_ENTRIES
+        )
+    } else {
+        let work = entries.to_f64() * points as f64 * order as f64 * families as f64;
+        format!(
+            "the 1-D factor table of this order-{order} tensor ({entries} entries{per}, {points} Gauss points each) takes {} multiplications, above the limit of {}",
+            approx_f64(work),
+            approx_f64(TensorBuilder::MAX_TABLE_WORK)
+        )
+    }
+}
+
+/// Limits on a tensor build, for [`TensorBuilder::build_with_limits`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TensorLimits {
+    /// Largest estimated size in bytes.
+    pub bytes: f64,
+    /// Largest estimated enumeration work ([`TensorEstimate::work`]).
+    pub work: f64,
+}
+
+impl TensorLimits {
+    /// The default: 4 GiB ([`TensorBuilder::DEFAULT_BYTE_LIMIT`]) and 10⁹ enumeration steps
+    /// (a few seconds).
+    pub const DEFAULT: TensorLimits = TensorLimits {
+        bytes: TensorBuilder::DEFAULT_BYTE_LIMIT as f64,
+        work: 1e9,
+    };
+    /// What a forced build may still take: 64 GiB and 10¹¹ steps (minutes); beyond, a build
+    /// would not finish or not fit.
+    pub const FORCED: TensorLimits = TensorLimits {
+        bytes: (64u64 << 30) as f64,
+        work: 1e11,
+    };
+}
+
+/// An estimate of a tensor's size and build work, from [`TensorBuilder::estimate`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TensorEstimate {
+    /// Estimated number of nonzeros.
+    pub nnz: f64,
+    /// Estimated size in bytes (see [`TensorBuilder::estimate_bytes`]).
+    pub bytes: f64,
+    /// Estimated enumeration work: [`TensorBuilder::enumeration_work`] plus the nonzeros.
+    pub work: f64,
+}
+
+impl TensorEstimate {
+    /// Checks the estimate against `limits`, bytes first.
+    ///
+    /// # Errors
+    ///
+    /// [`TensorError::TooLarge`] or [`TensorError::TooSlow`].
+    pub fn check(&self, limits: TensorLimits) -> Result<(), TensorError> {
+        if self.bytes > limits.bytes {
+            return Err(TensorError::TooLarge {
+                nnz: self.nnz,
+                bytes: self.bytes,
+                limit: limits.bytes,
+            });
+        }
+        if self.work > limits.work {
+            return Err(TensorError::TooSlow {
+                work: self.work,
+                limit: limits.work,
+            });
+        }
+        Ok(())
+    }
 }
 
 /// A sparse tensor of order m = [`SparseTensor::order`], stored by output index (slot 0).
@@ -191,12 +312,14 @@ impl SparseTensor {
 pub struct TensorBuilder<'a> {
     families: Vec<Family>,
     slots: Vec<&'a Basis>,
-    /// Per dimension: the 1-D table of `⟨∏ₛ φ_{aₛ}⟩`, indexed by `strides`.
+    /// Per distinct family: the 1-D table of `⟨∏ₛ φ_{aₛ}⟩`, indexed by `strides`.
     tables: Vec<Vec<f64>>,
+    /// For each dimension, its family's table in `tables`.
+    table_of: Vec<usize>,
     strides: Vec<usize>,
     max_degree: Vec<usize>,
     symmetric: Vec<bool>,
-    /// Order >= 4: per dimension and prefix (degrees of slots `0..order-2`), the nonzero
+    /// Order >= 4: per table and prefix (degrees of slots `0..order-2`), the nonzero
     /// `(k, l, value)` of the last two slots, so those are enumerated directly.
     pair_lists: Option<Vec<Vec<PairList>>>,
 }
@@ -212,20 +335,107 @@ struct PairList {
 impl<'a> TensorBuilder<'a> {
     /// Default memory limit for a built tensor, for [`TensorBuilder::build_with_limit`]: 4 GiB.
     pub const DEFAULT_BYTE_LIMIT: u64 = 4 << 30;
+    /// Largest order (number of slots): 8. The 1-D factor tables hold `(p+1)^m` entries and the
+    /// nonzeros grow as `M^(m−1)`, so higher orders are out of reach for any useful basis; the
+    /// Galerkin method needs order 3 only.
+    pub const MAX_ORDER: usize = 8;
+    /// Most entries of the 1-D factor tables (over all distinct families): 2²⁴, 128 MiB.
+    pub const MAX_TABLE_ENTRIES: u64 = 1 << 24;
+    /// Most multiplications computing the 1-D factor tables (entries × Gauss points × order):
+    /// 2³¹, about a second on two cores.
+    pub const MAX_TABLE_WORK: f64 = (1u64 << 31) as f64;
+
+    /// Checks, before anything is computed, that the 1-D factor tables of a tensor whose slots
+    /// have largest degrees `degrees` over `distinct_families` families fit
+    /// [`TensorBuilder::MAX_TABLE_ENTRIES`] and [`TensorBuilder::MAX_TABLE_WORK`].
+    ///
+    /// # Errors
+    ///
+    /// [`TensorError::OrderTooLow`], [`TensorError::OrderTooHigh`] or
+    /// [`TensorError::TablesTooLarge`].
+    ///
+    /// ```
+    /// use gpcsim::tensor::{TensorBuilder, TensorError};
+    /// assert!(TensorBuilder::check_tables(&[5, 5, 5, 5], 1).is_ok());
+    /// // Order 4 of degree 200: 201⁴ ≈ 1.6·10⁹ entries (12 GiB), refused before allocating.
+    /// assert!(matches!(
+    ///     TensorBuilder::check_tables(&[200; 4], 1),
+    ///     Err(TensorError::TablesTooLarge { .. })
+    /// ));
+    /// ```
+    pub fn check_tables(degrees: &[usize], distinct_families: usize) -> Result<(), TensorError> {
+        let order = degrees.len();
+        if order < 2 {
+            return Err(TensorError::OrderTooLow { order });
+        }
+        if order > Self::MAX_ORDER {
+            return Err(TensorError::OrderTooHigh {
+                order,
+                max: Self::MAX_ORDER,
+            });
+        }
+        let entries = degrees.iter().fold(Count::new(1), |acc, &p| {
+            acc.times(Count::new(p as u128 + 1))
+        });
+        let total: u128 = degrees.iter().map(|&p| p as u128).sum();
+        let points = GaussRule::points_for_degree(total.min(usize::MAX as u128) as usize);
+        let families = distinct_families.max(1);
+        let all = entries.times(Count::new(families as u128));
+        if all.exceeds(Self::MAX_TABLE_ENTRIES as u128)
+            || all.to_f64() * points as f64 * order as f64 > Self::MAX_TABLE_WORK
+        {
+            return Err(TensorError::TablesTooLarge {
+                order,
+                entries,
+                points,
+                families,
+            });
+        }
+        Ok(())
+    }
+
+    /// Index combinations the build visits before the last slot (the last two from order 4 on,
+    /// which are walked together), times the dimension: the part of the build's work that does
+    /// not depend on the nonzeros. `slot_sizes` are the bases' sizes, as floats so that the
+    /// product cannot overflow.
+    ///
+    /// ```
+    /// use gpcsim::tensor::TensorBuilder;
+    /// assert_eq!(TensorBuilder::enumeration_work(4, &[70.0; 3]), 70.0 * 70.0 * 4.0);
+    /// assert_eq!(TensorBuilder::enumeration_work(4, &[35.0; 8]), 35f64.powi(6) * 4.0);
+    /// ```
+    pub fn enumeration_work(dims: usize, slot_sizes: &[f64]) -> f64 {
+        let loops = match slot_sizes.len() {
+            0 => 0,
+            1 | 2 => 1,
+            3 => 2,
+            m => m - 2,
+        };
+        slot_sizes[..loops].iter().product::<f64>() * dims as f64
+    }
 
     /// A builder for the order-`slots.len()` tensor; `families[d]` is the family of dimension
     /// `d` and `slots[s]` the basis of slot `s` (slot 0 is the output).
     ///
     /// # Errors
     ///
-    /// * [`TensorError::OrderTooLow`] for fewer than two slots;
+    /// * [`TensorError::OrderTooLow`] for fewer than two slots, [`TensorError::OrderTooHigh`]
+    ///   for more than [`TensorBuilder::MAX_ORDER`];
     /// * [`TensorError::FamilyCount`] unless there is one family per dimension of `slots[0]`;
     /// * [`TensorError::DimensionMismatch`] if the slots' bases differ in dimension;
+    /// * [`TensorError::TablesTooLarge`] if the 1-D factor tables are above the limits of
+    ///   [`TensorBuilder::check_tables`] (checked before they are allocated);
     /// * [`TensorError::Quadrature`] if a one-dimensional Gauss rule fails.
     pub fn new(families: &[Family], slots: &[&'a Basis]) -> Result<Self, TensorError> {
         let order = slots.len();
         if order < 2 {
             return Err(TensorError::OrderTooLow { order });
+        }
+        if order > Self::MAX_ORDER {
+            return Err(TensorError::OrderTooHigh {
+                order,
+                max: Self::MAX_ORDER,
+            });
         }
         let dims = slots[0].dims();
         if families.len() != dims {
@@ -243,15 +453,28 @@ impl<'a> TensorBuilder<'a> {
                 });
             }
         }
+        // One table per distinct family: dimensions of the same family share it.
+        let mut distinct: Vec<Family> = Vec::new();
+        let table_of: Vec<usize> = families
+            .iter()
+            .map(|f| match distinct.iter().position(|g| g == f) {
+                Some(t) => t,
+                None => {
+                    distinct.push(*f);
+                    distinct.len() - 1
+                }
+            })
+            .collect();
         let max_degree: Vec<usize> = slots.iter().map(|b| b.degree()).collect();
+        Self::check_tables(&max_degree, distinct.len())?;
         let mut strides = vec![1usize; order];
         for s in (0..order - 1).rev() {
             strides[s] = strides[s + 1] * (max_degree[s + 1] + 1);
         }
         let table_len = strides[0] * (max_degree[0] + 1);
         let total_degree: usize = max_degree.iter().sum();
-        let mut tables = Vec::with_capacity(dims);
-        for &family in families {
+        let mut tables = Vec::with_capacity(distinct.len());
+        for &family in &distinct {
             let rule = GaussRule::new(family, GaussRule::points_for_degree(total_degree))?;
             let mut table = vec![0.0; table_len];
             let values: Vec<Vec<Vec<f64>>> = rule
@@ -264,15 +487,17 @@ impl<'a> TensorBuilder<'a> {
                         .collect()
                 })
                 .collect();
-            let mut degrees = vec![0usize; order];
-            for (flat, entry) in table.iter_mut().enumerate() {
+            // Entries in parallel: each is its own Gauss sum, summed in the same order.
+            table.par_iter_mut().enumerate().for_each(|(flat, entry)| {
+                let mut degrees = [0usize; Self::MAX_ORDER];
+                let degrees = &mut degrees[..order];
                 let mut rest = flat;
                 for s in 0..order {
                     degrees[s] = rest / strides[s];
                     rest %= strides[s];
                 }
-                if !one_d_structurally_nonzero(&degrees, family.is_symmetric()) {
-                    continue;
+                if !one_d_structurally_nonzero(degrees, family.is_symmetric()) {
+                    return;
                 }
                 *entry = values
                     .iter()
@@ -285,13 +510,14 @@ impl<'a> TensorBuilder<'a> {
                             .product::<f64>()
                     })
                     .sum();
-            }
+            });
             tables.push(table);
         }
         Ok(Self {
             families: families.to_vec(),
             slots: slots.to_vec(),
             tables,
+            table_of,
             strides,
             max_degree,
             symmetric: families.iter().map(Family::is_symmetric).collect(),
@@ -344,32 +570,82 @@ impl<'a> TensorBuilder<'a> {
         &self.families
     }
 
-    /// An estimate of the number of nonzeros: exact counts of up to 16 evenly spaced output
-    /// rows, scaled to all rows.
+    /// An estimate of the number of nonzeros, at a bounded cost.
+    ///
+    /// Orders 2 and 3: exact counts of up to 16 evenly spaced output rows, scaled to all rows.
+    /// From order 4 on: exact counts of the last slot's completions of up to 4096 pseudo-random
+    /// (fixed seed) index combinations of the other slots, scaled to all combinations; sampling
+    /// stops early once 2²² entries have been visited (after at least 64 combinations), so that
+    /// the estimate never takes long however large the tensor.
+    pub fn estimate_nnz_f64(&self) -> f64 {
+        let order = self.slots.len();
+        let dims = self.slots[0].dims();
+        if order <= 3 {
+            let rows = self.slots[0].len();
+            let sample = rows.min(16);
+            let counted: u64 = (0..sample)
+                .into_par_iter()
+                .map_init(
+                    || RowScratch::new(order, dims),
+                    |scratch, s| {
+                        let i = s * rows / sample;
+                        let mut count = 0u64;
+                        self.visit_row(i, scratch, &mut |_, _| count += 1);
+                        count
+                    },
+                )
+                .sum();
+            return counted as f64 * rows as f64 / sample as f64;
+        }
+        const SAMPLES: usize = 4096;
+        const MIN_SAMPLES: usize = 64;
+        const BUDGET: u64 = 1 << 22;
+        let prefix_slots = order - 1;
+        let combinations: f64 = self.slots[..prefix_slots]
+            .iter()
+            .map(|b| b.len() as f64)
+            .product();
+        let mut scratch = RowScratch::new(order, dims);
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut prefix = vec![0usize; prefix_slots];
+        let (mut total, mut taken) = (0u64, 0usize);
+        while taken < SAMPLES && (taken < MIN_SAMPLES || total < BUDGET) {
+            for (s, p) in prefix.iter_mut().enumerate() {
+                state = splitmix64(state);
+                // Multiply-shift: uniform enough in 0..len for len < 2^32.
+                *p = (((state >> 32) * self.slots[s].len() as u64) >> 32) as usize;
+            }
+            let mut count = 0u64;
+            self.visit_prefix(&prefix, &mut scratch, &mut |_, _| count += 1);
+            total += count;
+            taken += 1;
+        }
+        total as f64 * combinations / taken as f64
+    }
+
+    /// [`TensorBuilder::estimate_nnz_f64`], rounded (saturating at `u64::MAX`).
     pub fn estimate_nnz(&self) -> u64 {
-        let rows = self.slots[0].len();
-        let sample = rows.min(16);
-        let counted: u64 = (0..sample)
-            .into_par_iter()
-            .map_init(
-                || RowScratch::new(self.slots.len(), self.slots[0].dims()),
-                |scratch, s| {
-                    let i = s * rows / sample;
-                    let mut count = 0u64;
-                    self.visit_row(i, scratch, &mut |_, _| count += 1);
-                    count
-                },
-            )
-            .sum();
-        (counted as f64 * rows as f64 / sample as f64).round() as u64
+        self.estimate_nnz_f64().round() as u64
     }
 
     /// Estimated `(nonzeros, bytes)` of the built tensor: per nonzero 8 bytes for the value and
-    /// 4 per index of slots `1..m`, plus 8 bytes per output row.
+    /// 4 per index of slots `1..m`, plus 8 bytes per output row (saturating at `u64::MAX`).
     pub fn estimate_bytes(&self) -> (u64, u64) {
-        let nnz = self.estimate_nnz();
-        let per = 8 + 4 * (self.slots.len() as u64 - 1);
-        (nnz, nnz * per + 8 * self.slots[0].len() as u64)
+        let e = self.estimate();
+        (e.nnz.round() as u64, e.bytes.round() as u64)
+    }
+
+    /// The estimate of [`TensorBuilder::estimate_nnz_f64`] with the bytes it takes (as in
+    /// [`TensorBuilder::estimate_bytes`]) and the build's enumeration work.
+    pub fn estimate(&self) -> TensorEstimate {
+        let nnz = self.estimate_nnz_f64();
+        let per = 8.0 + 4.0 * (self.slots.len() as f64 - 1.0);
+        let sizes: Vec<f64> = self.slots.iter().map(|b| b.len() as f64).collect();
+        TensorEstimate {
+            nnz,
+            bytes: nnz * per + 8.0 * self.slots[0].len() as f64,
+            work: Self::enumeration_work(self.slots[0].dims(), &sizes) + nnz,
+        }
     }
 
     /// Builds the tensor if its estimated size ([`TensorBuilder::estimate_bytes`]) is within
@@ -379,10 +655,29 @@ impl<'a> TensorBuilder<'a> {
     ///
     /// [`TensorError::TooLarge`] if the estimate is above `limit`.
     pub fn build_with_limit(&self, limit: u64) -> Result<SparseTensor, TensorError> {
-        let (nnz, bytes) = self.estimate_bytes();
-        if bytes > limit {
-            return Err(TensorError::TooLarge { nnz, bytes, limit });
+        self.build_with_limits(TensorLimits {
+            bytes: limit as f64,
+            work: f64::INFINITY,
+        })
+    }
+
+    /// Builds the tensor if its enumeration work ([`TensorBuilder::enumeration_work`], checked
+    /// first, before anything is estimated) and its estimate ([`TensorBuilder::estimate`]) are
+    /// within `limits`.
+    ///
+    /// # Errors
+    ///
+    /// [`TensorError::TooSlow`] or [`TensorError::TooLarge`].
+    pub fn build_with_limits(&self, limits: TensorLimits) -> Result<SparseTensor, TensorError> {
+        let sizes: Vec<f64> = self.slots.iter().map(|b| b.len() as f64).collect();
+        let work = Self::enumeration_work(self.slots[0].dims(), &sizes);
+        if work > limits.work {
+            return Err(TensorError::TooSlow {
+                work,
+                limit: limits.work,
+            });
         }
+        self.estimate().check(limits)?;
         Ok(self.build())
     }
 
@@ -459,6 +754,41 @@ impl<'a> TensorBuilder<'a> {
             scratch.flats[d] = v * self.strides[0];
         }
         self.visit_middle(1, scratch, f);
+    }
+
+    /// Calls `f` for every nonzero whose indices of slots `0..m−1` are `prefix`: the last
+    /// slot's completions only (the box walk, whatever the order).
+    fn visit_prefix(
+        &self,
+        prefix: &[usize],
+        scratch: &mut RowScratch,
+        f: &mut impl FnMut(&[u32], f64),
+    ) {
+        let dims = scratch.dims;
+        for (slot, &j) in prefix.iter().enumerate() {
+            let alpha = self.slots[slot].multi_index(j);
+            let here = slot * dims;
+            for (d, &a) in alpha.iter().enumerate() {
+                let v = a as usize;
+                let (sum, max, flat) = if slot == 0 {
+                    (v, v, 0)
+                } else {
+                    let prev = here - dims;
+                    (
+                        scratch.sums[prev + d] + v,
+                        scratch.maxs[prev + d].max(v),
+                        scratch.flats[prev + d],
+                    )
+                };
+                scratch.sums[here + d] = sum;
+                scratch.maxs[here + d] = max;
+                scratch.flats[here + d] = flat + v * self.strides[slot];
+            }
+            if slot > 0 {
+                scratch.idx[slot - 1] = j as u32;
+            }
+        }
+        self.visit_last(scratch, f);
     }
 
     fn visit_middle(&self, slot: usize, scratch: &mut RowScratch, f: &mut impl FnMut(&[u32], f64)) {
@@ -541,6 +871,7 @@ impl<'a> TensorBuilder<'a> {
         } = scratch;
         let mut walk = BoxWalk {
             tables: &self.tables,
+            table_of: &self.table_of,
             stride_last: self.strides[last],
             base: &flats[level..level + dims],
             lo,
@@ -573,7 +904,8 @@ impl TensorBuilder<'_> {
         let (cap_k, cap_l) = (self.max_degree[order - 2], self.max_degree[order - 1]);
         scratch.rest_min[0] = 0;
         scratch.rest_min_l[0] = 0;
-        for (d, per_prefix) in lists.iter().enumerate().take(dims) {
+        for d in 0..dims {
+            let per_prefix = &lists[self.table_of[d]];
             let prefix = scratch.flats[level + d] / block;
             let list = &per_prefix[prefix];
             if list.entries.is_empty() {
@@ -597,6 +929,7 @@ impl TensorBuilder<'_> {
         } = scratch;
         let mut walk = PairWalk {
             lists,
+            table_of: &self.table_of,
             prefix,
             rest_min_k: rest_min,
             rest_min_l,
@@ -621,6 +954,7 @@ impl TensorBuilder<'_> {
 /// dimension to the first, with both ranks accumulated on the way.
 struct PairWalk<'t> {
     lists: &'t [Vec<PairList>],
+    table_of: &'t [usize],
     prefix: &'t [usize],
     rest_min_k: &'t [usize],
     rest_min_l: &'t [usize],
@@ -689,7 +1023,7 @@ impl PairWalk<'_> {
             self.cap_l - suffix.1 - self.rest_min_l[d],
         );
         let lists = self.lists;
-        for &(kd, ld, v) in &lists[d][self.prefix[d]].entries {
+        for &(kd, ld, v) in &lists[self.table_of[d]][self.prefix[d]].entries {
             let (kd_u, ld_u) = (kd as usize, ld as usize);
             if kd_u > room_k {
                 break; // entries are sorted by k
@@ -751,6 +1085,7 @@ impl RowScratch {
 /// Depth-first walk over the last slot's box of admissible degrees, dimension by dimension.
 struct BoxWalk<'t> {
     tables: &'t [Vec<f64>],
+    table_of: &'t [usize],
     stride_last: usize,
     base: &'t [usize],
     lo: &'t [usize],
@@ -796,7 +1131,7 @@ impl BoxWalk<'_> {
         };
         let mut kd = self.lo[d];
         while kd <= self.hi[d] && suffix + kd + self.rest_min[d] <= self.cap {
-            let v = self.tables[d][self.base[d] + kd * self.stride_last];
+            let v = self.tables[self.table_of[d]][self.base[d] + kd * self.stride_last];
             // Exact-zero test for families whose structure rules are not sharp.
             if v != 0.0 {
                 self.k[d] = kd as u16;
@@ -805,6 +1140,14 @@ impl BoxWalk<'_> {
             kd += self.step[d];
         }
     }
+}
+
+/// One step of SplitMix64 (Steele, Lea & Flood 2014): a fixed, portable pseudo-random sequence.
+fn splitmix64(state: u64) -> u64 {
+    let mut z = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
 }
 
 /// The 1-D structural rule: 2 · max ≤ Σ and, for symmetric families, Σ even.
@@ -942,6 +1285,64 @@ mod tests {
             builder.build_with_limit(1000),
             Err(TensorError::TooLarge { .. })
         ));
+    }
+
+    #[test]
+    fn sampled_estimates_of_higher_orders_are_close() {
+        // Order 4, n = 4, p = 4 (the bench's p = 5 has 4,001,740 nonzeros; p = 4 keeps the test
+        // quick): against the exact count.
+        let b = Basis::total_degree(4, 4).unwrap();
+        let builder = TensorBuilder::new(&[Family::Hermite; 4], &[&b, &b, &b, &b]).unwrap();
+        let exact = builder.build().nnz() as f64;
+        let est = builder.estimate_nnz_f64();
+        assert!(
+            (est / exact - 1.0).abs() < 0.15,
+            "estimate {est}, exact {exact}"
+        );
+        // Mixed families share no table; the estimate still sees the structure.
+        let fams = [Family::Hermite, Family::laguerre(0.5).unwrap()];
+        let b = Basis::total_degree(2, 3).unwrap();
+        let builder = TensorBuilder::new(&fams, &[&b, &b, &b, &b, &b]).unwrap();
+        let exact = builder.build().nnz() as f64;
+        let est = builder.estimate_nnz_f64();
+        assert!(
+            (est / exact - 1.0).abs() < 0.15,
+            "estimate {est}, exact {exact}"
+        );
+    }
+
+    #[test]
+    fn oversized_requests_are_refused_before_any_long_loop() {
+        let t = std::time::Instant::now();
+        let b = Basis::total_degree(2, 3).unwrap();
+        let slots = vec![&b; 1000];
+        let err = TensorBuilder::new(&[Family::Hermite; 2], &slots).unwrap_err();
+        assert_eq!(
+            err,
+            TensorError::OrderTooHigh {
+                order: 1000,
+                max: TensorBuilder::MAX_ORDER
+            }
+        );
+        // Degree 200, order 4: 201^4 table entries (12 GiB) are refused, not allocated.
+        let b = Basis::total_degree(1, 200).unwrap();
+        let err = TensorBuilder::new(&[Family::Hermite], &[&b, &b, &b, &b]).unwrap_err();
+        assert!(matches!(err, TensorError::TablesTooLarge { .. }), "{err}");
+        assert!(
+            err.to_string().contains("1632240801 entries (12.2 GiB)"),
+            "{err}"
+        );
+        // Order 8 over 35 terms: about 7e9 enumeration steps, refused by the work limit.
+        let b = Basis::total_degree(4, 3).unwrap();
+        let builder = TensorBuilder::new(&[Family::Hermite; 4], &[&b; 8]).unwrap();
+        let err = builder
+            .build_with_limits(TensorLimits::DEFAULT)
+            .unwrap_err();
+        assert!(matches!(err, TensorError::TooSlow { .. }), "{err}");
+        // Its estimate is quick and far above what even a forced build may take.
+        let e = builder.estimate();
+        assert!(e.check(TensorLimits::FORCED).is_err(), "{e:?}");
+        assert!(t.elapsed().as_secs_f64() < 1.0, "{:?}", t.elapsed());
     }
 
     #[test]
