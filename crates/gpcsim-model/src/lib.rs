@@ -213,24 +213,92 @@ impl Model {
     }
 }
 
+/// Largest model file read: 16 MiB (the largest example is 7 KiB).
+pub const MAX_FILE_BYTES: u64 = 16 << 20;
+
 /// Reads and compiles the model file at `path`; errors name the file by its path.
+///
+/// Only regular files of at most [`MAX_FILE_BYTES`] are read: directories, devices (such as
+/// `/dev/zero`), FIFOs and sockets are refused from their metadata, before anything is opened,
+/// and the file is read through a limit, so one that grows while it is read is refused too.
 pub fn load(path: impl AsRef<Path>) -> Result<Model, ModelError> {
     load_with(path, &Overrides::new())
 }
 
 /// Reads the model file at `path` and compiles it with `overrides` applied (see [`Overrides`]);
-/// errors name the file by its path, or the overrides by their origin.
+/// errors name the file by its path, or the overrides by their origin. Reads as [`load`].
 pub fn load_with(path: impl AsRef<Path>, overrides: &Overrides) -> Result<Model, ModelError> {
     let path = path.as_ref();
     let label = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| ModelError {
-        file: label.clone(),
-        location: Location::table(Table::File),
-        kind: ModelErrorKind::Io {
-            message: e.to_string(),
-        },
-    })?;
+    let text = read_file(path)?;
     parse_with(&text, &label, overrides)
+}
+
+/// The text of a model (or overrides) file, read as [`load`] describes; errors name the file.
+pub(crate) fn read_file(path: &Path) -> Result<String, ModelError> {
+    use std::io::Read;
+    let error = |message: String| ModelError {
+        file: path.display().to_string(),
+        location: Location::table(Table::File),
+        kind: ModelErrorKind::Io { message },
+    };
+    let limit = || format!("{} MiB", MAX_FILE_BYTES >> 20);
+    let meta = std::fs::metadata(path).map_err(|e| error(e.to_string()))?;
+    if meta.is_dir() {
+        return Err(error("it is a directory".to_string()));
+    }
+    if !meta.is_file() {
+        return Err(error(format!(
+            "it is {}, not a regular file",
+            special_file_kind(&meta.file_type())
+        )));
+    }
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(error(format!(
+            "it has {} bytes, above the limit of {} for model files",
+            meta.len(),
+            limit()
+        )));
+    }
+    let file = std::fs::File::open(path).map_err(|e| error(e.to_string()))?;
+    let mut bytes = Vec::new();
+    file.take(MAX_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| error(e.to_string()))?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(error(format!(
+            "it grew above the limit of {} for model files while being read",
+            limit()
+        )));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        error(format!(
+            "it is not UTF-8 text (invalid byte at offset {})",
+            e.utf8_error().valid_up_to()
+        ))
+    })
+}
+
+/// What a file that is neither a directory nor a regular file is, for messages.
+fn special_file_kind(file_type: &std::fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if file_type.is_fifo() {
+            return "a FIFO";
+        }
+        if file_type.is_char_device() {
+            return "a character device";
+        }
+        if file_type.is_block_device() {
+            return "a block device";
+        }
+        if file_type.is_socket() {
+            return "a socket";
+        }
+    }
+    let _ = file_type;
+    "a special file"
 }
 
 /// Compiles the text of a model file; `file_label` names it in errors.
