@@ -69,8 +69,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            let chain: Vec<String> = e.chain().map(|c| c.to_string()).collect();
-            eprintln!("error: {}", output::one_line(&chain.join(": ")));
+            eprintln!("error: {}", output::one_line(&output::chain_message(&e)));
             ExitCode::FAILURE
         }
     }

@@ -16,13 +16,18 @@ use std::time::Instant;
 /// hand-written online step, and Monte Carlo with 10^6 samples on all cores.
 #[derive(Debug, Args)]
 pub struct BenchArgs {
-    /// Repetitions of each short measurement (the best is reported).
-    #[arg(long, default_value_t = 10)]
+    /// Repetitions of each short measurement (the best is reported), 1 to 100.
+    #[arg(long, default_value_t = 10, allow_negative_numbers = true, value_parser = crate::output::usize_at_least::<1>)]
     pub repeat: usize,
-    /// Monte Carlo samples (0 to skip).
-    #[arg(long, default_value_t = 1_000_000)]
+    /// Monte Carlo samples: 0 to skip, else 2 to 10^8.
+    #[arg(long, default_value_t = 1_000_000, allow_negative_numbers = true, value_parser = crate::output::at_least::<0>)]
     pub mc: u64,
 }
+
+/// Most repetitions: the slowest measurement takes about 0.1 s.
+const MAX_REPEAT: usize = 100;
+/// Most Monte Carlo samples: about 12 minutes on two cores.
+const MAX_MC: u64 = 100_000_000;
 
 fn best<T>(repeat: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     let mut best = f64::INFINITY;
@@ -37,6 +42,15 @@ fn best<T>(repeat: usize, mut f: impl FnMut() -> T) -> (f64, T) {
 }
 
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
+    if args.repeat > MAX_REPEAT {
+        anyhow::bail!("--repeat must be at most {MAX_REPEAT}, got {}", args.repeat);
+    }
+    if args.mc == 1 || args.mc > MAX_MC {
+        anyhow::bail!(
+            "--mc must be 0 (to skip) or from 2 to {MAX_MC} samples, got {}",
+            args.mc
+        );
+    }
     let mut rows: Vec<Vec<String>> = Vec::new();
     let mut push = |what: String, seconds: f64, target: &str, note: String| {
         rows.push(vec![

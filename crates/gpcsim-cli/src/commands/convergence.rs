@@ -15,20 +15,23 @@ use std::path::PathBuf;
 /// measured N, and marked so). Writes convergence.csv, convergence.json and log-log figures.
 #[derive(Debug, Args)]
 pub struct ConvergenceArgs {
-    /// Largest gPC degree studied.
-    #[arg(long, default_value_t = 4)]
+    /// Largest gPC degree studied, at least 1.
+    #[arg(long, default_value_t = 4, allow_negative_numbers = true, value_parser = crate::output::usize_at_least::<1>)]
     pub max_degree: usize,
-    /// Degree of the reference solution (must be above --max-degree).
-    #[arg(long, default_value_t = 5)]
+    /// Degree of the reference solution: above --max-degree, at most 10.
+    #[arg(long, default_value_t = 5, allow_negative_numbers = true, value_parser = crate::output::usize_at_least::<2>)]
     pub reference_degree: usize,
-    /// Monte Carlo sample sizes, comma-separated, increasing.
+    /// Monte Carlo sample sizes, comma-separated, increasing, each at least 2.
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "100,1000,10000,100000,1000000"
+        default_value = "100,1000,10000,100000,1000000",
+        allow_negative_numbers = true,
+        value_parser = crate::output::at_least::<2>
     )]
     pub mc_samples: Vec<u64>,
-    #[arg(long, default_value_t = 1)]
+    /// Seed of the Monte Carlo streams.
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = crate::output::at_least::<0>)]
     pub seed: u64,
     /// A model file to study instead of the truck launch.
     #[arg(long)]
@@ -38,7 +41,39 @@ pub struct ConvergenceArgs {
     pub out: Option<PathBuf>,
 }
 
+/// Largest reference degree: beyond it the reference run takes too long to be useful.
+const MAX_REFERENCE_DEGREE: usize = 10;
+
+/// Refuses option values out of range, each with its own message, before the model is read.
+fn check_options(args: &ConvergenceArgs) -> anyhow::Result<()> {
+    if args.reference_degree <= args.max_degree {
+        bail!(
+            "the reference degree must be above --max-degree {}, got --reference-degree {}",
+            args.max_degree,
+            args.reference_degree
+        );
+    }
+    if args.reference_degree > MAX_REFERENCE_DEGREE {
+        bail!(
+            "the reference degree must be at most {MAX_REFERENCE_DEGREE} for a sensible run time, got --reference-degree {}",
+            args.reference_degree
+        );
+    }
+    if args.mc_samples.is_empty() {
+        bail!("--mc-samples needs at least one sample size");
+    }
+    if let Some(w) = args.mc_samples.windows(2).find(|w| w[1] <= w[0]) {
+        bail!(
+            "--mc-samples must be increasing, got {} after {}",
+            w[1],
+            w[0]
+        );
+    }
+    Ok(())
+}
+
 pub fn run(args: ConvergenceArgs) -> anyhow::Result<()> {
+    check_options(&args)?;
     let (model, default_out) = match &args.model {
         Some(path) => {
             let m = gpcsim_model::load(path)?;
@@ -64,14 +99,9 @@ pub fn run(args: ConvergenceArgs) -> anyhow::Result<()> {
         ..ConvergenceConfig::default()
     };
     config.validate()?;
-    if args.reference_degree > 10 {
-        bail!(
-            "--reference-degree {} is too high for a sensible run time (at most 10)",
-            args.reference_degree
-        );
-    }
+    let status = crate::progress::Status::new();
     let result = gpcsim::convergence::run(&model.problem(), &config, &mut |s| {
-        eprintln!("convergence: {s}")
+        status.say("convergence", s)
     })?;
     let summary = json!({
         "model": system.name,

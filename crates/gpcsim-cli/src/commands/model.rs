@@ -24,7 +24,7 @@ pub fn run(args: ModelArgs) -> anyhow::Result<()> {
                 Ok(())
             }
             None => bail!(
-                "no embedded model named {name:?} (embedded: {})",
+                "no embedded model named \"{name}\" (embedded: {})",
                 gpcsim_model::embedded_names().join(", ")
             ),
         },
