@@ -221,13 +221,8 @@ impl Overrides {
     /// file by its path.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ModelError> {
         let label = path.as_ref().display().to_string();
-        let text = std::fs::read_to_string(path.as_ref()).map_err(|e| ModelError {
-            file: label.clone(),
-            location: Location::table(Table::File),
-            kind: ModelErrorKind::Io {
-                message: e.to_string(),
-            },
-        })?;
+        // Regular files of at most 16 MiB, read through a limit (as model files).
+        let text = crate::read_file(path.as_ref())?;
         Self::from_toml_str(&text, &label)
     }
 }

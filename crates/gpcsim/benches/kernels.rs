@@ -35,7 +35,8 @@ fn galerkin_online_truck_p4(bencher: divan::Bencher) {
     let mut ws = g.workspace();
     bencher.bench_local(|| {
         let mut x = g.initial().to_vec();
-        g.predict(0, steps, &mut x, &mut ws, None).expect("no divergence");
+        g.predict(0, steps, &mut x, &mut ws, None)
+            .expect("no divergence");
         x
     });
 }
@@ -56,7 +57,8 @@ fn galerkin_online_truck_shaped_p4(bencher: divan::Bencher) {
     let mut ws = g.workspace();
     bencher.bench_local(|| {
         let mut x = g.initial().to_vec();
-        g.predict(0, steps, &mut x, &mut ws, None).expect("no divergence");
+        g.predict(0, steps, &mut x, &mut ws, None)
+            .expect("no divergence");
         x
     });
 }

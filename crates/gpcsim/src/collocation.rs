@@ -52,11 +52,12 @@
 //! (1998) 209–232; E. Novak, K. Ritter, *Simple cubature formulas with high polynomial exactness*,
 //! Constr. Approx. 15 (1999) 499–522.
 
+use crate::basis::Count;
 use crate::basis::{Basis, BasisError};
 use crate::family::Family;
 use crate::integrate::{Diverged, Run, SolverSettings};
 use crate::pce::{BasisEvaluator, PceTrajectory};
-use crate::quadrature::smolyak::{smolyak_rule, smolyak_size_bound};
+use crate::quadrature::smolyak::{smolyak_rule, smolyak_size_count};
 use crate::quadrature::{GaussRule, QuadratureError, TensorRule};
 use crate::simulate::{BatchPlan, BatchSimulator, SimulateError};
 use crate::system::Problem;
@@ -84,9 +85,11 @@ pub enum Grid {
 impl std::fmt::Display for Grid {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Grid::Tensor { points_per_dim } => {
-                write!(f, "tensor Gauss grid of {points_per_dim} points per input")
-            }
+            Grid::Tensor { points_per_dim } => write!(
+                f,
+                "tensor Gauss grid of {points_per_dim} point{} per input",
+                if *points_per_dim == 1 { "" } else { "s" }
+            ),
             Grid::Smolyak { level } => write!(f, "Smolyak grid of level {level}"),
         }
     }
@@ -104,15 +107,17 @@ pub enum CollocationError {
     ZeroPoints,
     /// The grid would have too many nodes.
     #[error(
-        "the {grid} over {dims} inputs has about {estimated} nodes, above the limit of {limit}"
+        "the {grid} over {dims} input{} has {}{estimated} nodes, above the limit of {limit}",
+        if *dims == 1 { "" } else { "s" },
+        if matches!(grid, Grid::Smolyak { .. }) { "at most " } else { "" }
     )]
     TooManyNodes {
         /// The grid asked for.
         grid: Grid,
         /// Number of inputs (dimensions of the grid).
         dims: usize,
-        /// Its node count (an upper bound for Smolyak grids).
-        estimated: u128,
+        /// Its node count (an upper bound for Smolyak grids), exact or a power of ten.
+        estimated: Count,
         /// The largest grid allowed.
         limit: usize,
     },
@@ -257,19 +262,20 @@ impl Collocation {
     }
 
     /// Node count over `dims` inputs: exact for tensor grids, an upper bound (before merging)
-    /// for Smolyak grids. Saturates at `u128::MAX`.
+    /// for Smolyak grids; a power of ten where it exceeds 128 bits.
     ///
     /// ```
     /// use gpcsim::collocation::Collocation;
-    /// assert_eq!(Collocation::tensor(2, 3).estimated_nodes(4), 81); // 3⁴
-    /// assert!(Collocation::smolyak(2, 2).estimated_nodes(6) <= 91);
+    /// assert_eq!(Collocation::tensor(2, 3).estimated_nodes(4).exact(), Some(81)); // 3⁴
+    /// assert!(!Collocation::smolyak(2, 2).estimated_nodes(6).exceeds(91));
+    /// assert_eq!(Collocation::tensor(2, 1000).estimated_nodes(50).exact(), None);
     /// ```
-    pub fn estimated_nodes(&self, dims: usize) -> u128 {
+    pub fn estimated_nodes(&self, dims: usize) -> Count {
         match self.grid {
-            Grid::Tensor { points_per_dim } => {
-                (0..dims).fold(1u128, |acc, _| acc.saturating_mul(points_per_dim as u128))
-            }
-            Grid::Smolyak { level } => smolyak_size_bound(dims, level),
+            Grid::Tensor { points_per_dim } => (0..dims).fold(Count::new(1), |acc, _| {
+                acc.times(Count::new(points_per_dim as u128))
+            }),
+            Grid::Smolyak { level } => smolyak_size_count(dims, level),
         }
     }
 
@@ -287,7 +293,7 @@ impl Collocation {
             return Err(CollocationError::NoInputs);
         }
         let estimated = self.estimated_nodes(dims);
-        if estimated > Self::NODE_LIMIT as u128 {
+        if estimated.exceeds(Self::NODE_LIMIT as u128) {
             return Err(CollocationError::TooManyNodes {
                 grid: self.grid,
                 dims,
@@ -715,7 +721,7 @@ mod tests {
                     points_per_dim: 100
                 },
                 dims: 4,
-                estimated: 100_000_000,
+                estimated: Count::new(100_000_000),
                 limit: Collocation::NODE_LIMIT,
             }
         );

@@ -315,8 +315,8 @@ pub struct TimeGrid {
 }
 
 impl TimeGrid {
-    /// The most steps a grid may have (10⁹: over an hour of the cheapest kernel).
-    pub const MAX_STEPS: usize = 1_000_000_000;
+    /// The most steps a grid may have (10⁸: minutes of the cheapest kernel).
+    pub const MAX_STEPS: usize = 100_000_000;
 
     /// A grid from `t_end` and `dt` (in the same time unit); `t_end/dt` must be a whole number
     /// (to [`WHOLE_STEPS`](crate::tolerance::WHOLE_STEPS) = 1e-9 relative).

@@ -76,8 +76,8 @@ impl std::str::FromStr for DegreeArg {
         }
         match s.parse::<i64>() {
             Ok(p) if p >= 1 => Ok(DegreeArg::Fixed(p as usize)),
-            Ok(p) => Err(format!("the degree must be at least 1, got {p}")),
-            Err(_) => Err(format!("expected a degree (1, 2, ...) or auto, got {s:?}")),
+            Ok(_) => Err("the degree must be at least 1".to_string()),
+            Err(_) => Err("expected a degree of 1 or more, or auto".to_string()),
         }
     }
 }
@@ -275,22 +275,24 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         .solve(&problem, &mut |p| bar.set(p.done))
         .map_err(with_hint)?;
     bar.finish();
+    // Notes and warnings go to stderr after the outputs are written, so that a failure to
+    // write stays a one-line error.
+    let mut notes = Vec::new();
     if args.method != MethodName::Mc {
         for approximation in &solution.exactness.approximations {
-            eprintln!("note: approximate: {approximation}");
+            notes.push(format!("note: approximate: {approximation}"));
         }
     }
     let label = match &solution.degree_choice {
         Some(choice) => {
-            eprintln!(
+            notes.push(format!(
                 "degree auto: chose degree {} ({})",
                 choice.degree, choice.reason
-            );
+            ));
             format!("{label} p={}", choice.degree)
         }
         None => label,
     };
-    report::warn_if_inexact(system, &solution, "raise --degree, or use --degree auto");
     let stats = &solution.statistics;
     let mut summary = summary::problem(system, Some(&args.model));
     summary["solution"] = serde_json::to_value(&solution)?;
@@ -313,6 +315,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let files = study::write_all(&out_dir, &results, &summary)
         .with_context(|| format!("writing outputs of {}", model.name))?;
     let written = out_dir.commit(&files)?;
+    for note in notes {
+        eprintln!("{note}");
+    }
+    report::warn_if_inexact(system, &solution, "raise --degree, or use --degree auto");
     crate::output::outln!("{} at t = {} s:", model.name, system.grid.t_end());
     crate::output::out!("{}", report::final_table(system, &solution));
     crate::output::outln!("wrote {} files to {}", written.len(), out.display());

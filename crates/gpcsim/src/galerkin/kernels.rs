@@ -2,8 +2,8 @@
 //! nonzeros (see the [module docs](super)).
 
 use super::offline::*;
-use super::*;
 use super::sparse::SparseRows;
+use super::*;
 use crate::system::grouping::KappaPart;
 
 impl Galerkin {
@@ -174,7 +174,8 @@ unsafe fn ell_rows<const W: usize>(out: &mut [f64], index: &[u32], values: &[f64
         for n in i * W..(i + 1) * W {
             // SAFETY: see the function's contract.
             unsafe {
-                acc += values.get_unchecked(n) * inner.get_unchecked(*index.get_unchecked(n) as usize);
+                acc +=
+                    values.get_unchecked(n) * inner.get_unchecked(*index.get_unchecked(n) as usize);
             }
         }
         *o += acc;
@@ -192,7 +193,8 @@ unsafe fn ell_rows_any(w: usize, out: &mut [f64], index: &[u32], values: &[f64],
         for n in i * w..(i + 1) * w {
             // SAFETY: see the function's contract.
             unsafe {
-                acc += values.get_unchecked(n) * inner.get_unchecked(*index.get_unchecked(n) as usize);
+                acc +=
+                    values.get_unchecked(n) * inner.get_unchecked(*index.get_unchecked(n) as usize);
             }
         }
         *o += acc;
@@ -444,7 +446,10 @@ unsafe fn rows_avx2(entries: &SparseRows<u64>, y: &[f64], sums: &mut [f64]) {
     let idx = entries.index.as_ptr();
     let val = entries.values.as_ptr();
     for r in 0..entries.rows.len() {
-        let (s, e) = (entries.row_start[r] as usize, entries.row_start[r + 1] as usize);
+        let (s, e) = (
+            entries.row_start[r] as usize,
+            entries.row_start[r + 1] as usize,
+        );
         let z = _mm256_setzero_pd();
         let (mut l0, mut l1, mut l2, mut l3) = (z, z, z, z);
         let (mut h0, mut h1, mut h2, mut h3) = (z, z, z, z);
@@ -455,8 +460,10 @@ unsafe fn rows_avx2(entries: &SparseRows<u64>, y: &[f64], sums: &mut [f64]) {
                     let (j, k) = unpack(*idx.add($n));
                     let v = _mm256_set1_pd(*val.add($n));
                     let tl = _mm256_mul_pd(_mm256_loadu_pd(yp.add(j)), _mm256_loadu_pd(yp.add(k)));
-                    let th =
-                        _mm256_mul_pd(_mm256_loadu_pd(yp.add(j + 4)), _mm256_loadu_pd(yp.add(k + 4)));
+                    let th = _mm256_mul_pd(
+                        _mm256_loadu_pd(yp.add(j + 4)),
+                        _mm256_loadu_pd(yp.add(k + 4)),
+                    );
                     $lo = _mm256_fmadd_pd(v, tl, $lo);
                     $hi = _mm256_fmadd_pd(v, th, $hi);
                 }};
@@ -497,7 +504,10 @@ unsafe fn rows_avx512(entries: &SparseRows<u64>, y: &[f64], sums: &mut [f64]) {
     let idx = entries.index.as_ptr();
     let val = entries.values.as_ptr();
     for r in 0..entries.rows.len() {
-        let (s, e) = (entries.row_start[r] as usize, entries.row_start[r + 1] as usize);
+        let (s, e) = (
+            entries.row_start[r] as usize,
+            entries.row_start[r + 1] as usize,
+        );
         let z = _mm512_setzero_pd();
         let (mut a0, mut a1, mut a2, mut a3) = (z, z, z, z);
         // SAFETY (whole block): offsets and ranges checked offline, see the caller.

@@ -52,7 +52,7 @@ use crate::integrate::{Diverged, Run, SolverSettings, Stages, explicit_step};
 use crate::pce::{BasisEvaluator, PceTrajectory};
 use crate::quadrature::{QuadratureError, TensorRule};
 use crate::system::{Monomial, Problem, System};
-use crate::tensor::{TensorBuilder, TensorError};
+use crate::tensor::{TensorBuilder, TensorError, TensorLimits};
 use offline::{ChainProduct, Group, Projection, QuadraticBlock};
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
@@ -188,6 +188,15 @@ impl Galerkin {
     /// Refuse any offline tensor estimated above this many bytes (2 GiB) before it is built
     /// (building takes about twice that for a moment).
     pub const TENSOR_BYTE_LIMIT: u64 = 2 << 30;
+
+    /// The limits of every offline tensor: [`Galerkin::TENSOR_BYTE_LIMIT`] bytes and the
+    /// default enumeration work ([`TensorLimits::DEFAULT`]), checked before it is built.
+    pub fn tensor_limits() -> TensorLimits {
+        TensorLimits {
+            bytes: Self::TENSOR_BYTE_LIMIT as f64,
+            ..TensorLimits::DEFAULT
+        }
+    }
 
     /// The problem's system.
     pub fn system(&self) -> &System {

@@ -52,7 +52,10 @@ pub(super) struct Ell {
 impl Ell {
     /// The padded form of `a` (rows `0..n` in order).
     pub(super) fn from_rows(a: &SparseRows<u32>) -> Self {
-        let width = (0..a.rows.len()).map(|r| a.range(r).len()).max().unwrap_or(0);
+        let width = (0..a.rows.len())
+            .map(|r| a.range(r).len())
+            .max()
+            .unwrap_or(0);
         let mut index = Vec::with_capacity(width * a.rows.len());
         let mut values = Vec::with_capacity(width * a.rows.len());
         for r in 0..a.rows.len() {
@@ -244,7 +247,7 @@ impl Galerkin {
             let b_out = basis_of(q_out)?;
             let b_left = basis_of(q_left)?;
             let t = TensorBuilder::new(&families, &[&b_out, &b_left, &basis])?
-                .build_with_limit(Self::TENSOR_BYTE_LIMIT)?;
+                .build_with_limits(Self::tensor_limits())?;
             tensors.push(TensorReport {
                 name: format!(
                     "<Phi_i Phi_j Phi_k>, i<={q_out}, j<={q_left}, k<={degree} (chained product)"
@@ -288,7 +291,7 @@ impl Galerkin {
             let rows: BTreeSet<u32> = quad.iter().flat_map(|x| x.2.iter().copied()).collect();
             let b_out = basis_of(q_max)?;
             let t = TensorBuilder::new(&families, &[&b_out, &basis, &basis])?
-                .build_with_limit(Self::TENSOR_BYTE_LIMIT)?;
+                .build_with_limits(Self::tensor_limits())?;
             let mut entries: SparseRows<u64> = SparseRows::new();
             let pack = |j: u32, k: u32| j as u64 | (k as u64) << 32;
             let record = QuadraticBlock::RECORD as u64;
@@ -505,8 +508,8 @@ fn multiplier_matrix(
     bq: &Basis,
     w: &[f64],
 ) -> Result<SparseRows<u32>, GalerkinError> {
-    let t = TensorBuilder::new(families, &[bp, bu, bq])?
-        .build_with_limit(Galerkin::TENSOR_BYTE_LIMIT)?;
+    let t =
+        TensorBuilder::new(families, &[bp, bu, bq])?.build_with_limits(Galerkin::tensor_limits())?;
     let mut out = SparseRows::new();
     for i in 0..bp.len() {
         let mut row: BTreeMap<u32, f64> = BTreeMap::new();
