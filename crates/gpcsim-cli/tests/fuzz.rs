@@ -76,10 +76,8 @@ impl Files {
         {
             bad_models.push(path(&fifo));
         }
-        // BUG (gpcsim-model/src/overrides.rs, `Overrides::load`): a params file is read with
-        // `read_to_string`, without a limit, so `launch --params /dev/zero` (or a FIFO) never
-        // returns. Those two stay out of the `--params` pool until it reads as `load` does.
-        let params = vec![
+        // Params files are read as model files are: /dev/zero and a FIFO are refused at once.
+        let mut params = vec![
             write(
                 "params.toml",
                 b"dt = 2e-3\n[u1]\nmean = 150.0\nstd = 30.0\n",
@@ -90,7 +88,11 @@ impl Files {
             path(&big),
             path(&dir),
             path(&dir.join("missing.toml")),
+            "/dev/zero".to_string(),
         ];
+        if fifo.exists() {
+            params.push(path(&fifo));
+        }
         Self {
             dir,
             models,
@@ -460,16 +462,14 @@ fn launch(files: &Files) -> BoxedStrategy<Vec<String>> {
                 &["--mc", "2000", "--no-mc"],
             ]),
             opt(0.8, "--degree", &["1", "2"], &["0", "-1", "100000", "x"]),
-            // BUG (launch and the time grid): nothing bounds the number of steps, so a tiny
-            // --dt (1e-9: 2.4·10⁹ steps) or a huge --t-end (1e9) runs for minutes. Those
-            // values stay out of the pools until the step count is limited.
+            // Grids beyond 10⁸ steps are refused at once (a tiny --dt, a huge --t-end).
             opt(
                 0.3,
                 "--dt",
                 &["1e-3", "2e-3", "1e-2"],
-                &["7e-4", "0", "-1", "nan"],
+                &["7e-4", "0", "-1", "nan", "1e-9", "1e-300"],
             ),
-            opt(0.2, "--t-end", &["2.4", "1"], &["0", "-1", "nan"]),
+            opt(0.2, "--t-end", &["2.4", "1"], &["0", "-1", "nan", "1e9"]),
             opt(0.2, "--seed", &["1"], &["-1", "x"]),
             opt(0.2, "--integrator", &["euler", "heun", "rk4"], &["bogus"]),
             opt(
@@ -636,14 +636,7 @@ fn check(args: &[String], o: &Outcome) -> Result<(), TestCaseError> {
             o.code, o.stderr
         ))),
         Some(_) => {
-            let mut lines: Vec<&str> = o.stderr.lines().collect();
-            // BUG (crates/gpcsim-cli/src/commands/launch.rs): `launch` prints its status line
-            // ("truck launch: N steps of ...") before the runs that can still fail, so its
-            // failures after that point have two lines. That one line is set aside here until
-            // the status line moves after the checks (or goes to a terminal only).
-            if args[0] == "launch" && lines.len() == 2 && lines[0].starts_with("truck launch: ") {
-                lines.remove(0);
-            }
+            let lines: Vec<&str> = o.stderr.lines().collect();
             if lines.len() == 1 && lines[0].starts_with("error: ") {
                 Ok(())
             } else {
