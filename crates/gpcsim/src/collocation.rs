@@ -451,16 +451,7 @@ impl Collocation {
         match result {
             Ok(()) => Ok(share),
             Err(SimulateError::Diverged(d)) => {
-                let lane = match d.run {
-                    Run::Lane { lane } => lane,
-                    _ => 0,
-                };
-                let inputs = system
-                    .inputs
-                    .iter()
-                    .enumerate()
-                    .map(|(j, input)| (input.name.clone(), inputs[j * lanes + lane]))
-                    .collect();
+                let (lane, inputs) = crate::simulate::diverged_lane(&d, system, &inputs, lanes);
                 Err(d
                     .in_run(Run::Node {
                         node: first + lane,

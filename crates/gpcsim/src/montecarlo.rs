@@ -597,16 +597,7 @@ impl MonteCarlo {
         match result {
             Ok(()) => Ok(moments),
             Err(SimulateError::Diverged(d)) => {
-                let lane = match d.run {
-                    Run::Lane { lane } => lane,
-                    _ => 0,
-                };
-                let inputs = system
-                    .inputs
-                    .iter()
-                    .enumerate()
-                    .map(|(j, input)| (input.name.clone(), inputs[j * lanes + lane]))
-                    .collect();
+                let (lane, inputs) = crate::simulate::diverged_lane(&d, system, inputs, lanes);
                 Err(d
                     .in_run(Run::Sample {
                         sample: first + lane as u64,

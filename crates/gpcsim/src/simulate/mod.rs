@@ -131,6 +131,28 @@ pub enum SimulateError {
     PlanMismatch,
 }
 
+/// The lane a divergence of a batch happened in (0 when it is not a lane's), and that lane's
+/// inputs by name from a batch's `inputs[j*lanes + l]`: what collocation and Monte Carlo name
+/// in their errors.
+pub fn diverged_lane(
+    diverged: &Diverged,
+    system: &crate::system::System,
+    inputs: &[f64],
+    lanes: usize,
+) -> (usize, Vec<(String, f64)>) {
+    let lane = match diverged.run {
+        Run::Lane { lane } => lane,
+        _ => 0,
+    };
+    let values = system
+        .inputs
+        .iter()
+        .enumerate()
+        .map(|(j, input)| (input.name.clone(), inputs[j * lanes + lane]))
+        .collect();
+    (lane, values)
+}
+
 /// Preallocated buffers for batches of up to `capacity` lanes of one plan; one per thread.
 #[derive(Debug, Clone)]
 pub struct BatchSimulator {
