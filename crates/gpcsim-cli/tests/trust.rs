@@ -3,43 +3,11 @@
 //! (or forced and marked), unstable steps and domain errors are errors, oversized runs are
 //! refused before they start.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+
+use common::{assert_refused, gpcsim, models, stderr, temp_dir};
+use std::path::Path;
 use std::time::{Duration, Instant};
-
-fn gpcsim(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gpcsim"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run gpcsim")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// A failure with exactly one line on stderr, starting with `error:`, mentioning every part.
-fn assert_refused(o: &Output, parts: &[&str]) {
-    assert!(!o.status.success(), "expected a refusal: {}", stderr(o));
-    let err = stderr(o);
-    let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
-    assert_eq!(lines.len(), 1, "expected one line, got: {err}");
-    assert!(lines[0].starts_with("error: "), "{err}");
-    for part in parts {
-        assert!(err.contains(part), "{err:?} does not mention {part:?}");
-    }
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("gpcsim-trust-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
-fn models() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models")
-}
 
 fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
