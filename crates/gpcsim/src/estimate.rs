@@ -152,8 +152,10 @@ impl AutoDegree {
     }
 
     fn method(&self, degree: usize) -> Box<dyn Method> {
+        // The search checks stability once, before the first degree.
         let checks = Checks {
             estimate: false,
+            stability: false,
             ..self.checks
         };
         match self.spectral {
@@ -200,7 +202,9 @@ impl Method for AutoDegree {
         problem: &Problem,
         progress: &mut dyn FnMut(Progress),
     ) -> Result<Solution, MethodError> {
-        crate::stability::check(problem, &self.settings)?;
+        if self.checks.stability {
+            crate::stability::check(problem, &self.settings)?;
+        }
         let tolerance = self.checks.tolerance;
         // Degree 0 (the mean-only expansion) is the reference of degree 1.
         let mut previous = self.method(0).solve(problem, &mut |_| {})?;

@@ -54,6 +54,9 @@ pub struct Checks {
     /// Run a setting known to be inexact (e.g. too few collocation points) instead of refusing
     /// it; the result is marked inexact.
     pub force: bool,
+    /// Check the integrator's stability on the problem first ([`crate::stability::check`]);
+    /// a caller that already checked the same problem and settings may skip the repeat.
+    pub stability: bool,
 }
 
 impl Default for Checks {
@@ -62,6 +65,7 @@ impl Default for Checks {
             tolerance: crate::estimate::DEFAULT_TOLERANCE,
             estimate: true,
             force: false,
+            stability: true,
         }
     }
 }
@@ -479,7 +483,9 @@ impl StochasticGalerkin {
         let terms = crate::basis::total_degree_size(problem.inputs.len(), self.degree);
         let n = (problem.states.len() + problem.inputs.len()) as u128;
         check_output_size(problem, &self.settings, n.saturating_mul(terms + 4))?;
-        crate::stability::check(problem, &self.settings)?;
+        if self.checks.stability {
+            crate::stability::check(problem, &self.settings)?;
+        }
         let gpc = Galerkin::new(problem, self.degree, self.settings)?;
         let run = gpc.run()?;
         let statistics = run.trajectory.statistics();
@@ -563,7 +569,9 @@ impl Collocation {
             &self.settings,
             n.saturating_mul(terms.saturating_mul(2 * threads + 2) + 4),
         )?;
-        crate::stability::check(problem, &self.settings)?;
+        if self.checks.stability {
+            crate::stability::check(problem, &self.settings)?;
+        }
         let result = self.run(problem)?;
         let nodes = result.nodes as u64;
         progress(Progress {
@@ -642,7 +650,9 @@ impl MonteCarlo {
         let per_step = (problem.states.len() as u128)
             .saturating_mul(3 * (crate::montecarlo::WAVE as u128 + 1) + 2);
         check_output_size(problem, self.settings(), per_step)?;
-        crate::stability::check(problem, self.settings())?;
+        if self.checks().stability {
+            crate::stability::check(problem, self.settings())?;
+        }
         let result = self.run(problem, &mut |done, total| {
             progress(Progress { done, total })
         })?;

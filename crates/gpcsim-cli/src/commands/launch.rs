@@ -136,8 +136,13 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
         None
     } else {
         let bar = progress::bar(samples, "Monte Carlo");
+        // Same problem and settings as the gPC run, whose solve checked stability already.
         let result = MonteCarlo::new(samples, seed)?
             .with_settings(settings)
+            .with_checks(gpcsim::method::Checks {
+                stability: false,
+                ..Default::default()
+            })
             .solve(&problem, &mut |p| bar.set(p.done))?;
         bar.finish();
         Some(result)

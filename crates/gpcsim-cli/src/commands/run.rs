@@ -196,6 +196,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         tolerance: args.tolerance,
         estimate: true,
         force: args.force,
+        stability: true,
     };
     let degree = args.degree.unwrap_or(DegreeArg::Auto);
     // The output directory is claimed, and the figures checked, before anything is computed.
