@@ -91,6 +91,22 @@ pub enum BasisError {
         /// The memory asked for, in bytes.
         bytes: f64,
     },
+    /// A multi-index given to [`Basis::from_multi_indices`] has the wrong number of entries.
+    #[error("multi-index {index} has {got} entries, expected {dims}")]
+    WrongLength {
+        /// Position of the multi-index in the list given.
+        index: usize,
+        /// Its number of entries.
+        got: usize,
+        /// Number of dimensions of the basis.
+        dims: usize,
+    },
+    /// A multi-index appears twice in the list given to [`Basis::from_multi_indices`].
+    #[error("multi-index {alpha:?} appears more than once")]
+    Duplicate {
+        /// The repeated multi-index.
+        alpha: Vec<u16>,
+    },
     /// The degree is above [`Basis::MAX_DEGREE`].
     #[error("degree {degree} is above the supported maximum {max}")]
     DegreeTooHigh {
@@ -109,7 +125,7 @@ fn too_large(
     limit: usize,
 ) -> String {
     match truncation {
-        Truncation::TotalDegree => format!(
+        Truncation::TotalDegree | Truncation::Selected => format!(
             "a basis of {dims} dimensions and degree {degree} has {size} terms, above the limit of {limit}"
         ),
         Truncation::Hyperbolic { .. } => format!(
@@ -131,6 +147,9 @@ pub enum Truncation {
         /// The exponent q, in `(0, 1]`.
         q: f64,
     },
+    /// An explicit set of multi-indices, such as the terms a sparse regression selected
+    /// ([`Basis::from_multi_indices`]); it always holds the constant term.
+    Selected,
 }
 
 impl std::fmt::Display for Truncation {
@@ -138,6 +157,7 @@ impl std::fmt::Display for Truncation {
         match self {
             Truncation::TotalDegree => f.write_str("total-degree"),
             Truncation::Hyperbolic { q } => write!(f, "hyperbolic (q = {q})"),
+            Truncation::Selected => f.write_str("selected"),
         }
     }
 }
@@ -541,6 +561,11 @@ impl Basis {
                 max: Self::MAX_DEGREE,
             });
         }
+        // A selection is made by `from_multi_indices`; asked for here it means all terms.
+        let truncation = match truncation {
+            Truncation::Selected => Truncation::TotalDegree,
+            t => t,
+        };
         if let Truncation::Hyperbolic { q } = truncation
             && !(q > 0.0 && q <= 1.0)
         {
@@ -599,13 +624,7 @@ impl Basis {
                 }
                 Lookup::Ranked { compositions }
             }
-            Truncation::Hyperbolic { .. } => Lookup::Map(
-                indices
-                    .chunks(dims)
-                    .enumerate()
-                    .map(|(i, a)| (a.to_vec().into_boxed_slice(), i))
-                    .collect(),
-            ),
+            Truncation::Hyperbolic { .. } | Truncation::Selected => map_lookup(&indices, dims),
         };
         Ok(Self {
             dims,
@@ -615,6 +634,92 @@ impl Basis {
             degree_start,
             lookup,
         })
+    }
+
+    /// A basis of the given multi-indices ([`Truncation::Selected`]), such as the terms a sparse
+    /// regression kept. They are put in the graded order of every basis (by total degree, then
+    /// lexicographically descending), so term `i` of the result need not be the `i`-th given:
+    /// look terms up with [`Basis::index_of`]. The constant term is added when missing, so that
+    /// coefficient 0 is always the mean. The degree is the largest total degree given.
+    ///
+    /// # Errors
+    ///
+    /// [`BasisError::ZeroDimensions`], [`BasisError::WrongLength`] for a multi-index with other
+    /// than `dims` entries, [`BasisError::Duplicate`] for one given twice,
+    /// [`BasisError::DegreeTooHigh`] above [`Basis::MAX_DEGREE`].
+    ///
+    /// ```
+    /// use gpcsim::basis::{Basis, Truncation};
+    /// let b = Basis::from_multi_indices(2, &[vec![0, 3], vec![1, 0], vec![2, 1]]).unwrap();
+    /// assert_eq!(b.len(), 4); // the constant term is added
+    /// assert_eq!(b.multi_index(0), &[0, 0]);
+    /// assert_eq!(b.multi_index(1), &[1, 0]);
+    /// assert_eq!(b.index_of(&[2, 1]), Some(2)); // degree 3, before [0, 3]
+    /// assert_eq!((b.degree(), b.truncation()), (3, Truncation::Selected));
+    /// assert_eq!(b.len_up_to_degree(1), 2);
+    /// ```
+    pub fn from_multi_indices(dims: usize, multi_indices: &[Vec<u16>]) -> Result<Self, BasisError> {
+        if dims == 0 {
+            return Err(BasisError::ZeroDimensions);
+        }
+        let mut terms: Vec<(usize, &[u16])> = Vec::with_capacity(multi_indices.len() + 1);
+        for (index, alpha) in multi_indices.iter().enumerate() {
+            if alpha.len() != dims {
+                return Err(BasisError::WrongLength {
+                    index,
+                    got: alpha.len(),
+                    dims,
+                });
+            }
+            let degree: usize = alpha.iter().map(|&a| a as usize).sum();
+            if degree > Self::MAX_DEGREE {
+                return Err(BasisError::DegreeTooHigh {
+                    degree,
+                    max: Self::MAX_DEGREE,
+                });
+            }
+            terms.push((degree, alpha));
+        }
+        let zero = vec![0u16; dims];
+        if !multi_indices.iter().any(|a| a.iter().all(|&x| x == 0)) {
+            terms.push((0, &zero));
+        }
+        // Graded, then lexicographically descending within a degree (as `push_compositions`).
+        terms.sort_by(|(ga, a), (gb, b)| ga.cmp(gb).then_with(|| b.cmp(a)));
+        if let Some(w) = terms.windows(2).find(|w| w[0].1 == w[1].1) {
+            return Err(BasisError::Duplicate {
+                alpha: w[0].1.to_vec(),
+            });
+        }
+        let degree = terms.last().map_or(0, |&(g, _)| g);
+        let mut degree_start = vec![0usize; degree + 2];
+        for &(g, _) in &terms {
+            degree_start[g + 1] += 1;
+        }
+        for g in 1..degree_start.len() {
+            degree_start[g] += degree_start[g - 1];
+        }
+        let indices: Vec<u16> = terms.iter().flat_map(|&(_, a)| a.iter().copied()).collect();
+        let lookup = map_lookup(&indices, dims);
+        Ok(Self {
+            dims,
+            degree,
+            truncation: Truncation::Selected,
+            indices,
+            degree_start,
+            lookup,
+        })
+    }
+
+    /// The basis of the terms `keep` of this one (positions in this basis, any order, the
+    /// constant term added when missing), as [`Basis::from_multi_indices`].
+    ///
+    /// # Panics
+    ///
+    /// If a position is out of range or repeated.
+    pub fn select(&self, keep: &[usize]) -> Self {
+        let alphas: Vec<Vec<u16>> = keep.iter().map(|&i| self.multi_index(i).to_vec()).collect();
+        Self::from_multi_indices(self.dims, &alphas).expect("distinct terms of a valid basis")
     }
 
     /// Number of dimensions n (uncertain inputs).
@@ -666,7 +771,7 @@ impl Basis {
     }
 
     /// For total-degree bases, the ranking tables `(compositions, degree_start)`; `None` for
-    /// hyperbolic bases, which are looked up by hashing.
+    /// hyperbolic and selected bases, which are looked up by hashing.
     ///
     /// `compositions[r][m]` is the number of compositions of at most `r` into `m` parts,
     /// C(r+m, m), and terms of degree g are `degree_start[g]..degree_start[g+1]`. The index of α
@@ -710,6 +815,16 @@ impl Basis {
     }
 }
 
+fn map_lookup(indices: &[u16], dims: usize) -> Lookup {
+    Lookup::Map(
+        indices
+            .chunks(dims)
+            .enumerate()
+            .map(|(i, a)| (a.to_vec().into_boxed_slice(), i))
+            .collect(),
+    )
+}
+
 /// Calls `f` on every composition of `g` into `alpha[d..]`, lexicographically descending.
 fn push_compositions(g: usize, d: usize, alpha: &mut [u16], f: &mut impl FnMut(&[u16])) {
     let n = alpha.len();
@@ -727,7 +842,7 @@ fn push_compositions(g: usize, d: usize, alpha: &mut [u16], f: &mut impl FnMut(&
 
 fn keep(alpha: &[u16], degree: usize, truncation: Truncation) -> bool {
     match truncation {
-        Truncation::TotalDegree => true,
+        Truncation::TotalDegree | Truncation::Selected => true,
         Truncation::Hyperbolic { q } => {
             let s: f64 = alpha.iter().map(|&a| f64::from(a).powf(q)).sum();
             // Relative slack of a few ulps so that e.g. (2^q + 2^q)^(1/q) = 2^(1+1/q) is decided exactly.
@@ -739,6 +854,49 @@ fn keep(alpha: &[u16], degree: usize, truncation: Truncation) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn selecting_every_term_gives_the_same_order_and_a_subset_keeps_it() {
+        for (n, p) in [(1, 5), (3, 4), (4, 3)] {
+            let full = Basis::total_degree(n, p).unwrap();
+            let all: Vec<usize> = (0..full.len()).rev().collect();
+            let same = full.select(&all);
+            assert!(full.iter().eq(same.iter()));
+            assert_eq!(same.degree_start, full.degree_start);
+            // Every third term: the order within the subset is the full basis's.
+            let some: Vec<usize> = (1..full.len()).step_by(3).collect();
+            let sub = full.select(&some);
+            assert_eq!(sub.len(), some.len() + 1);
+            let positions: Vec<usize> = sub.iter().map(|a| full.index_of(a).unwrap()).collect();
+            assert!(positions.windows(2).all(|w| w[0] < w[1]));
+            for (i, a) in sub.iter().enumerate() {
+                assert_eq!(sub.index_of(a), Some(i));
+                assert!(sub.len_up_to_degree(sub.term_degree(i)) > i);
+            }
+        }
+    }
+
+    #[test]
+    fn selected_bases_refuse_bad_multi_indices() {
+        assert_eq!(
+            Basis::from_multi_indices(2, &[vec![1, 0], vec![1]]).unwrap_err(),
+            BasisError::WrongLength {
+                index: 1,
+                got: 1,
+                dims: 2
+            }
+        );
+        assert_eq!(
+            Basis::from_multi_indices(2, &[vec![1, 0], vec![0, 0], vec![1, 0]]).unwrap_err(),
+            BasisError::Duplicate { alpha: vec![1, 0] }
+        );
+        assert_eq!(
+            Basis::from_multi_indices(0, &[]).unwrap_err(),
+            BasisError::ZeroDimensions
+        );
+        let constant = Basis::from_multi_indices(3, &[]).unwrap();
+        assert_eq!((constant.len(), constant.degree()), (1, 0));
+    }
 
     #[test]
     fn sizes_match_binomial() {
