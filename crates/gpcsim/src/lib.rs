@@ -53,6 +53,7 @@ pub mod method;
 pub mod montecarlo;
 pub mod pce;
 pub mod quadrature;
+pub mod regression;
 pub mod simulate;
 pub mod stability;
 pub mod stats;

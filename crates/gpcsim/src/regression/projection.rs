@@ -1,0 +1,99 @@
+//! Pseudo-spectral projection on a quadrature design:
+//!
+//! ```text
+//! c_α = Σ_i w_i y_i Φ_α(ξ_i),
+//! ```
+//!
+//! the same sum as [`Pce::project`](crate::pce::Pce::project) and therefore as collocation on the
+//! same rule. Its LOO error is that of weighted least squares on the same nodes (the hat matrix
+//! of `W^½Ψ`), with the projection's own residuals: for a tensor Gauss rule of n ≥ p + 1 points
+//! per input and a basis of degree ≤ p per input, `ΨᵀWΨ = I` exactly (the rule integrates
+//! `Φ_α Φ_β` of degree ≤ 2p ≤ 2n − 1), so weighted least squares *is* the projection. Where the
+//! hat matrix does not apply (a weight < 0, as in Smolyak rules, or fewer nodes than terms, or
+//! dependent columns) the LOO errors and the condition number are NaN.
+//!
+//! ## Reference
+//! B. Sudret, *Global sensitivity analysis using polynomial chaos expansions*, Reliab. Eng. Syst.
+//! Saf. 93 (2008) 964–979, §4.2 (projection).
+
+use super::design_matrix::{self, Data};
+use super::loo::{self, LooErrors};
+use super::qr::IncrementalQr;
+use super::{OutputFit, RegressionError, SelectedTerms};
+use crate::basis::Basis;
+
+/// Projection of every output of `data` on `basis`.
+///
+/// # Errors
+///
+/// [`RegressionError::ProjectionNeedsWeights`] if `data` has no weights.
+pub fn fit(basis: &Basis, data: &Data) -> Result<Vec<SelectedTerms>, RegressionError> {
+    let weights = data
+        .weights
+        .as_deref()
+        .ok_or(RegressionError::ProjectionNeedsWeights)?;
+    let (n, m) = (data.samples, basis.len());
+    let psi = design_matrix::build(basis, data, None);
+    let coefficients: Vec<Vec<f64>> = (0..data.outputs)
+        .map(|o| {
+            let y = data.output(o);
+            (0..m)
+                .map(|a| {
+                    let col = &psi[a * n..(a + 1) * n];
+                    (0..n).map(|i| weights[i] * y[i] * col[i]).sum()
+                })
+                .collect()
+        })
+        .collect();
+    let hat = weighted_hat(basis, data);
+    Ok(coefficients
+        .into_iter()
+        .enumerate()
+        .map(|(o, c)| {
+            let (errors, condition_number) = match &hat {
+                Some((qr, scale)) => {
+                    let y = data.output(o);
+                    let r: Vec<f64> = (0..n)
+                        .map(|i| {
+                            let fit: f64 = (0..m).map(|a| c[a] * psi[a * n + i]).sum();
+                            scale[i] * (y[i] - fit)
+                        })
+                        .collect();
+                    let v = loo::sample_variance(y, data.ls_weights.as_deref());
+                    (
+                        loo::loo_errors(&r, qr.hat(), v, m, qr.rinv_frobenius2()),
+                        qr.condition_number(m),
+                    )
+                }
+                None => (
+                    LooErrors {
+                        relative: f64::NAN,
+                        corrected: f64::NAN,
+                    },
+                    f64::NAN,
+                ),
+            };
+            SelectedTerms {
+                terms: (0..m).collect(),
+                coefficients: c,
+                fit: OutputFit::new(errors, m),
+                condition_number,
+            }
+        })
+        .collect())
+}
+
+/// The QR of `W̃^½Ψ` and `√w̃`, when the weights allow it and the columns are independent.
+fn weighted_hat(basis: &Basis, data: &Data) -> Option<(IncrementalQr, Vec<f64>)> {
+    let scale = design_matrix::row_scale(data)?;
+    let (n, m) = (data.samples, basis.len());
+    if n < m {
+        return None;
+    }
+    let psi = design_matrix::build(basis, data, Some(&scale));
+    let mut qr = IncrementalQr::new(n);
+    for a in 0..m {
+        qr.push(&psi[a * n..(a + 1) * n]).ok()?;
+    }
+    Some((qr, scale))
+}
