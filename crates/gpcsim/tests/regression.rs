@@ -237,7 +237,8 @@ fn lars_per_output_selection_and_union_basis() {
     )
     .unwrap();
     let pce = &fit.pce;
-    assert!(pce.basis().len() <= fit.outputs[0].terms + fit.outputs[1].terms - 1);
+    // The constant is shared: the union has fewer terms than the two selections together.
+    assert!(pce.basis().len() < fit.outputs[0].terms + fit.outputs[1].terms);
     for (o, truth) in [&c1, &c2].iter().enumerate() {
         let nonzero = pce.coefficients(o).iter().filter(|c| **c != 0.0).count();
         assert_eq!(nonzero, fit.outputs[o].terms, "output {o}");

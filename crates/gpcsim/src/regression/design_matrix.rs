@@ -94,7 +94,7 @@ pub fn validate(
     if outputs == 0 {
         return Err(RegressionError::NoOutputs);
     }
-    if x.len() % dims != 0 {
+    if !x.len().is_multiple_of(dims) {
         return Err(RegressionError::PointShape {
             values: x.len(),
             dims,

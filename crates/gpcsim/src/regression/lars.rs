@@ -111,6 +111,7 @@ pub fn select(
         .max_by(|&a, &b| c[a].abs().total_cmp(&c[b].abs()));
 
     let mut u = vec![0.0; n];
+    let mut a_all = vec![0.0; m];
     while let Some(j) = entering.take() {
         candidate[j] = false;
         if let Ok(q) = qr.push(col(j)) {
@@ -151,7 +152,6 @@ pub fn select(
         }
         // The step to the next entering candidate.
         let mut gamma = f64::INFINITY;
-        let mut a_all = vec![0.0; m];
         for l in 1..m {
             if candidate[l] || is_active[l] {
                 a_all[l] = dot(col(l), &u) / norm[l];
@@ -185,5 +185,38 @@ pub fn select(
         fit: OutputFit::new(errors, p),
         condition_number: qr.condition_number(p),
         terms,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// With orthogonal columns (an 8×8 Sylvester–Hadamard matrix, column 0 constant) the LARS
+    /// path enters the terms in decreasing order of |coefficient| (Efron et al. 2004, §2: the
+    /// equiangular step reaches the next correlation exactly then), and the hybrid fit stops
+    /// at the exact support.
+    #[test]
+    fn orthogonal_columns_enter_by_decreasing_coefficient() {
+        let n = 8;
+        let h = |i: usize, j: usize| {
+            if (i & j).count_ones().is_multiple_of(2) {
+                1.0
+            } else {
+                -1.0
+            }
+        };
+        let psi: Vec<f64> = (0..n).flat_map(|j| (0..n).map(move |i| h(i, j))).collect();
+        let beta = [(0, 3.0), (3, 2.0), (5, -1.5), (1, 0.5), (6, 0.1)];
+        let y: Vec<f64> = (0..n)
+            .map(|i| beta.iter().map(|&(j, b)| b * h(i, j)).sum())
+            .collect();
+        let s = select(&psi, n, &y, &y, None);
+        assert_eq!(s.terms, [0, 3, 5, 1, 6]);
+        for (c, (_, b)) in s.coefficients.iter().zip(beta) {
+            assert!((c - b).abs() < 1e-14, "{c} vs {b}");
+        }
+        assert!(s.fit.loo_error < 1e-28, "{:?}", s.fit);
+        assert!((s.condition_number - 1.0).abs() < 1e-14);
     }
 }
