@@ -553,3 +553,80 @@ fn rejected_inputs() {
         )
     );
 }
+
+/// Weights are rescaled to mean 1: equal weights of any size give the unweighted fit.
+#[test]
+fn equal_weights_give_the_unweighted_fit() {
+    let inputs = uniforms(3, -PI, PI);
+    let x = sobol_uniform(120, 3, -PI, PI, 7);
+    let y: Vec<f64> = x.chunks(3).map(ishigami).collect();
+    let s = settings(RegressionMethod::Lars, RegressionDegree::Fixed(8));
+    let plain = regression::fit(&inputs, &x, &y, 1, None, &s).unwrap();
+    let w = vec![0.37; 120];
+    let weighted = regression::fit(&inputs, &x, &y, 1, Some(&w), &s).unwrap();
+    assert_eq!(plain.pce.basis().len(), weighted.pce.basis().len());
+    for (a, b) in plain
+        .pce
+        .all_coefficients()
+        .iter()
+        .zip(weighted.pce.all_coefficients())
+    {
+        assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+    }
+    let (a, b) = (plain.outputs[0].loo_error, weighted.outputs[0].loo_error);
+    assert!((a - b).abs() < 1e-10 * a, "{a} vs {b}");
+}
+
+/// A rule with a negative weight (as Smolyak rules have) still projects, but has no LOO error:
+/// NaN at a fixed degree, refused for degree auto.
+#[test]
+fn projection_with_negative_weights_has_no_loo() {
+    let inputs = uniforms(1, -1.0, 1.0);
+    let x = [-0.9, -0.5, 0.0, 0.5, 0.9];
+    let w = [0.3, -0.1, 0.6, -0.1, 0.3];
+    let y: Vec<f64> = x.iter().map(|v| 1.0 + v).collect();
+    let fixed = settings(RegressionMethod::Projection, RegressionDegree::Fixed(1));
+    let fit = regression::fit(&inputs, &x, &y, 1, Some(&w), &fixed).unwrap();
+    // Σ w y = 1 (weights sum to 1, Σ w x = 0); Σ w y √3 x = √3 Σ w x² = √3 · 0.436.
+    assert!((fit.pce.mean(0) - 1.0).abs() < 1e-14);
+    assert!((fit.pce.coefficients(0)[1] - 3f64.sqrt() * 0.436).abs() < 1e-14);
+    assert!(fit.outputs[0].loo_error.is_nan() && fit.condition_number.is_nan());
+    let auto = settings(
+        RegressionMethod::Projection,
+        RegressionDegree::Auto { max: 3 },
+    );
+    let err = regression::fit(&inputs, &x, &y, 1, Some(&w), &auto).unwrap_err();
+    assert_eq!(err, RegressionError::NoLooForAuto);
+}
+
+/// A constant output keeps the constant term alone, with LOO error 0.
+#[test]
+fn constant_output_keeps_only_the_mean() {
+    let inputs = uniforms(3, -PI, PI);
+    let x = sobol_uniform(50, 3, -PI, PI, 2);
+    let y = vec![3.5; 50];
+    let fit = regression::fit(&inputs, &x, &y, 1, None, &RegressionSettings::default()).unwrap();
+    assert_eq!(fit.outputs[0].terms, 1);
+    assert!((fit.pce.mean(0) - 3.5).abs() < gpcsim::tolerance::EXACT_RELATIVE * 3.5);
+    assert_eq!(fit.pce.variance(0), 0.0);
+    assert_eq!(fit.outputs[0].loo_error, 0.0);
+}
+
+/// A candidate basis whose design matrix would pass the memory limit is refused at a fixed
+/// degree before it is built.
+#[test]
+fn oversized_design_matrix_is_refused() {
+    let inputs = uniforms(8, 0.0, 1.0);
+    let x = draw(&inputs, 4000, 1);
+    let y = vec![1.0; 4000];
+    let s = settings(RegressionMethod::Lars, RegressionDegree::Fixed(8));
+    let err = regression::fit(&inputs, &x, &y, 1, None, &s).unwrap_err();
+    assert_eq!(
+        err,
+        RegressionError::DesignTooLarge {
+            samples: 4000,
+            terms: 12870,
+            limit: regression::MAX_DESIGN_ENTRIES
+        }
+    );
+}

@@ -13,16 +13,13 @@
 use super::design_matrix::{self, Data};
 use super::ols::weighted;
 use super::{
-    Regression, RegressionDegree, RegressionError, RegressionMethod, RegressionSettings,
-    SelectedTerms, lars, ols, projection,
+    MAX_DESIGN_ENTRIES, Regression, RegressionDegree, RegressionError, RegressionMethod,
+    RegressionSettings, SelectedTerms, WORSE_IN_A_ROW, lars, ols, projection,
 };
 use crate::basis::Basis;
 use crate::pce::Pce;
 use rayon::prelude::*;
 use std::sync::Arc;
-
-/// Degrees in a row that may score worse than the best before [`RegressionDegree::Auto`] stops.
-pub const WORSE_IN_A_ROW: usize = 2;
 
 /// One degree's fit of every output.
 struct DegreeFit {
@@ -104,6 +101,16 @@ pub fn fit_validated(
             && basis.len() > data.samples
         {
             break;
+        }
+        if basis.len().saturating_mul(data.samples) > MAX_DESIGN_ENTRIES {
+            if auto && best.is_some() {
+                break;
+            }
+            return Err(RegressionError::DesignTooLarge {
+                samples: data.samples,
+                terms: basis.len(),
+                limit: MAX_DESIGN_ENTRIES,
+            });
         }
         let outputs = match fit_basis(&basis, data, settings.method) {
             Ok(o) => o,

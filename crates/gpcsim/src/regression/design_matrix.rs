@@ -13,16 +13,11 @@
 //! regression*, J. Comput. Phys. 230 (2011) 2345–2367, §2.3 (the experimental design and its
 //! information matrix).
 
-use super::{RegressionError, RegressionMethod};
+use super::{RegressionError, RegressionMethod, SUPPORT_SLACK};
 use crate::basis::Basis;
 use crate::distribution::Distribution;
 use crate::family::Family;
 use crate::pce::BasisEvaluator;
-
-/// A germ coordinate may exceed its family's support by this much (absolute, ξ is O(1) on the
-/// bounded supports): the affine map of a physical end point, e.g. (π − 0)/π, can round a few
-/// ulps past ±1.
-pub const SUPPORT_SLACK: f64 = 1e-12;
 
 /// Validated points: germ coordinates, outputs and weights.
 #[derive(Debug, Clone)]

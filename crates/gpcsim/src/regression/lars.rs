@@ -23,9 +23,9 @@
 //! **Hybrid**: after each step the same QR gives the least-squares fit on `[1, ψ_A]`, its
 //! residual and hat diagonal in O(N), so its corrected LOO error (see [`super::loo`]); the active
 //! set of the smallest corrected error is kept (Blatman & Sudret 2011). The path stops early
-//! when the error has risen above [`MAX_ERROR_FACTOR`] times its minimum (as OpenTURNS'
+//! when the error has risen above [`MAX_ERROR_FACTOR`](super::MAX_ERROR_FACTOR) times its minimum (as OpenTURNS'
 //! `LeastSquaresMetaModelSelection` does), when the fit is exact, at P = N − 1 terms, or when no
-//! candidate is left. Columns dependent on the active ones (to [`super::qr::RANK_TOLERANCE`])
+//! candidate is left. Columns dependent on the active ones (to [`super::RANK_TOLERANCE`])
 //! are dropped from the candidates.
 //!
 //! ## Reference
@@ -35,17 +35,9 @@
 //!   regression*, J. Comput. Phys. 230 (2011) 2345–2367, §4–5 (hybrid LARS, corrected LOO).
 
 use super::loo;
-use super::qr::{IncrementalQr, RANK_TOLERANCE, Residual, dot};
+use super::qr::{IncrementalQr, Residual, dot};
+use super::{CANCELLATION, EXACT_FIT, MAX_ERROR_FACTOR, RANK_TOLERANCE, STEP_FLOOR};
 use super::{OutputFit, SelectedTerms};
-
-/// The path stops once the corrected LOO error is above this multiple of its minimum so far:
-/// OpenTURNS' default `LeastSquaresMetaModelSelection-MaximumErrorFactor`; the error rarely comes
-/// back down once overfitting has doubled it.
-pub const MAX_ERROR_FACTOR: f64 = 2.0;
-
-/// The path stops when the least-squares residual is below this fraction of the centred
-/// response: the active terms reproduce y to rounding, no later set can do better.
-pub const EXACT_FIT: f64 = 1e-13;
 
 /// Hybrid LARS of one output on the columns of `psi` (N×M column-major, the (weighted) design
 /// matrix of the candidate basis, column 0 the constant); `y` is the (weighted) response,
@@ -86,7 +78,7 @@ pub fn select(
         let full = dot(a, a);
         let orth2 = (full - p * p).max(0.0);
         // Re-measure the orthogonal part directly when cancellation makes the difference unsafe.
-        let orth = if orth2 > 1e-4 * full {
+        let orth = if orth2 > CANCELLATION * full {
             orth2.sqrt()
         } else {
             a.iter()
@@ -106,8 +98,9 @@ pub fn select(
         .map(|j| c[j].abs())
         .fold(0.0, f64::max);
     let start_c = big_c;
+    // A centred response of zero (a constant output) needs no term beyond the constant.
     let mut entering = (1..m)
-        .filter(|&j| candidate[j])
+        .filter(|&j| candidate[j] && start_c > 0.0)
         .max_by(|&a, &b| c[a].abs().total_cmp(&c[b].abs()));
 
     let mut u = vec![0.0; n];
@@ -163,7 +156,7 @@ pub fn select(
                 (big_c - c[l]) / (aa - a_all[l]),
                 (big_c + c[l]) / (aa + a_all[l]),
             ] {
-                if g > 1e-15 * big_c / aa && g < gamma {
+                if g > STEP_FLOOR * big_c / aa && g < gamma {
                     gamma = g;
                     entering = Some(l);
                 }

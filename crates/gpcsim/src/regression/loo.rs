@@ -12,8 +12,9 @@
 //!
 //! with weights of mean 1 (all 1 without weights), ȳ the weighted mean, P the number of terms;
 //! `tr(C⁻¹)/N = ‖R⁻¹‖_F²`. The corrected error is +∞ for P ≥ N; the plain one is +∞ when some
-//! `h_i = 1` (a point the fit interpolates whatever its value). An output constant to rounding
-//! (`V̂ar(y) ≤ (ε ȳ)²`) is fitted exactly by the constant term: its errors are 0.
+//! `h_i = 1` (a point the fit interpolates whatever its value); both are +∞ for P ≥ N. An output
+//! constant to rounding (`V̂ar(y) ≤ (ε ȳ)²`) is fitted exactly by the constant term: its errors
+//! are 0 (for P < N).
 //!
 //! ## Reference
 //! * G. Blatman, B. Sudret, *Adaptive sparse polynomial chaos expansion based on least angle
@@ -71,6 +72,12 @@ pub fn loo_errors(
     trace_over_n: f64,
 ) -> LooErrors {
     let n = residual.len();
+    if terms >= n {
+        return LooErrors {
+            relative: f64::INFINITY,
+            corrected: f64::INFINITY,
+        };
+    }
     if variance <= (f64::EPSILON * mean).powi(2) {
         return LooErrors {
             relative: 0.0,

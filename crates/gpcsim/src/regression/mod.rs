@@ -77,6 +77,43 @@ pub mod projection;
 pub mod qr;
 
 use crate::basis::BasisError;
+
+// Tolerances and limits of the regression, each with why it has its size.
+
+/// A germ coordinate may exceed its family's support by this much (absolute, ξ is O(1) on the
+/// bounded supports): the affine map of a physical end point, e.g. (π − 0)/π, can round a few
+/// ulps past ±1.
+pub const SUPPORT_SLACK: f64 = 1e-12;
+
+/// A column whose part orthogonal to the earlier ones is below this fraction of its norm is
+/// dependent: the design matrix would have κ₂ ≥ 10¹⁰ and its coefficients keep at most 6 of 16
+/// digits.
+pub const RANK_TOLERANCE: f64 = 1e-10;
+
+/// LARS stops when the least-squares residual is below this fraction of the centred response:
+/// the active terms reproduce y to rounding (≈ 500 ε), no later set can do better.
+pub const EXACT_FIT: f64 = 1e-13;
+
+/// `‖P⊥a‖² = ‖a‖² − (q₀ᵀa)²` is re-measured directly below this fraction of `‖a‖²`: the
+/// difference then has lost more than 4 of its 16 digits to cancellation.
+pub const CANCELLATION: f64 = 1e-4;
+
+/// LARS steps shorter than this fraction of the step to the full least-squares fit of the
+/// active set (`C/A_A`) are rounding of a tie already reached, not a new entering variable.
+pub const STEP_FLOOR: f64 = 1e-15;
+
+/// The LARS path stops once the corrected LOO error is above this multiple of its minimum so
+/// far: OpenTURNS' default `LeastSquaresMetaModelSelection-MaximumErrorFactor`; the error rarely
+/// comes back down once overfitting has doubled it.
+pub const MAX_ERROR_FACTOR: f64 = 2.0;
+
+/// Degrees in a row that may score worse than the best before [`RegressionDegree::Auto`] stops
+/// (one worse degree can be noise of the LOO estimate; two rarely are).
+pub const WORSE_IN_A_ROW: usize = 2;
+
+/// The largest design matrix (N·M entries, 8 bytes each: 400 MB) a fit builds; degree auto
+/// stops below it, a fixed degree above it is refused.
+pub const MAX_DESIGN_ENTRIES: usize = 50_000_000;
 use crate::distribution::Distribution;
 use crate::pce::Pce;
 
@@ -293,6 +330,19 @@ pub enum RegressionError {
         "degree auto needs a leave-one-out error, which is not defined for this design; give a fixed degree"
     )]
     NoLooForAuto,
+    /// The design matrix of the candidate basis would have more than [`MAX_DESIGN_ENTRIES`]
+    /// entries.
+    #[error(
+        "the design matrix of {samples} points x {terms} terms is too large (limit {limit} entries); use a lower degree or q < 1"
+    )]
+    DesignTooLarge {
+        /// Number of points N.
+        samples: usize,
+        /// Number of candidate terms M.
+        terms: usize,
+        /// The limit, [`MAX_DESIGN_ENTRIES`].
+        limit: usize,
+    },
     /// `Auto { max: 0 }`: no degree to try.
     #[error("degree auto needs a maximum degree of at least 1")]
     ZeroMaxDegree,
@@ -310,7 +360,8 @@ pub enum RegressionError {
 /// The shape, finiteness and support errors of [`design_matrix::validate`];
 /// [`RegressionError::ProjectionNeedsWeights`]; [`RegressionError::UnderDetermined`] and
 /// [`RegressionError::RankDeficient`] for OLS; [`RegressionError::ZeroMaxDegree`],
-/// [`RegressionError::NoLooForAuto`]; [`RegressionError::Basis`] for a refused candidate basis.
+/// [`RegressionError::NoLooForAuto`]; [`RegressionError::Basis`] for a refused candidate basis,
+/// [`RegressionError::DesignTooLarge`] for one whose design matrix would be too large.
 pub fn fit(
     inputs: &[Distribution],
     x: &[f64],

@@ -10,17 +10,14 @@
 //! ```
 //!
 //! Two passes keep Q orthonormal to working precision whenever the columns are numerically
-//! independent (Giraud et al. 2005). A column with `ρ ≤ RANK_TOLERANCE · ‖a‖` is refused as
+//! independent (Giraud et al. 2005). A column with `ρ ≤` [`RANK_TOLERANCE`]` · ‖a‖` is refused as
 //! dependent on the earlier ones.
 //!
 //! ## Reference
 //! L. Giraud, J. Langou, M. Rozložník, J. van den Eshof, *Rounding error analysis of the
 //! classical Gram–Schmidt orthogonalization process*, Numer. Math. 101 (2005) 87–100.
 
-/// A column whose part orthogonal to the earlier ones is below this fraction of its norm is
-/// dependent: the design matrix would have κ₂ ≥ 10¹⁰ and its coefficients keep at most 6 of 16
-/// digits.
-pub const RANK_TOLERANCE: f64 = 1e-10;
+use super::RANK_TOLERANCE;
 
 /// The new column is (numerically) a combination of the columns already in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
