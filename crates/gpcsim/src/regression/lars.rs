@@ -23,7 +23,7 @@
 //! **Hybrid**: after each step the same QR gives the least-squares fit on `[1, ψ_A]`, its
 //! residual and hat diagonal in O(N), so its corrected LOO error (see [`super::loo`]); the active
 //! set of the smallest corrected error is kept (Blatman & Sudret 2011). The path stops early
-//! when the error has risen above [`MAX_ERROR_FACTOR`](super::MAX_ERROR_FACTOR) times its minimum (as OpenTURNS'
+//! when the error has risen above [`MAX_ERROR_FACTOR`] times its minimum (as OpenTURNS'
 //! `LeastSquaresMetaModelSelection` does), when the fit is exact, at P = N − 1 terms, or when no
 //! candidate is left. Columns dependent on the active ones (to [`super::RANK_TOLERANCE`])
 //! are dropped from the candidates.
