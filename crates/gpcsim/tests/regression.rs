@@ -245,6 +245,7 @@ fn lars_per_output_selection_and_union_basis() {
         for (t, &v) in truth.iter().enumerate() {
             let at = pce.basis().index_of(basis.multi_index(t));
             let got = at.map_or(0.0, |i| pce.coefficients(o)[i]);
+            // Exact recovery, to the rounding of a least-squares fit with κ₂ of order 10.
             assert!((got - v).abs() < 1e-9, "output {o} term {t}: {got} vs {v}");
         }
     }
@@ -373,8 +374,10 @@ fn sobol_g_function_first_order_indices() {
     assert!(err < G_FUNCTION_TOLERANCE, "{err}");
 }
 
-/// The g-function's first-order indices to this: the L² error of a degree-p polynomial
-/// approximation of |4x − 2| decays like p^(−3/2), a few 10⁻³ of the variance at p ≈ 10.
+/// The g-function's first-order indices to this: the orthonormal Legendre coefficients of
+/// |4x − 2| decay like k⁻², so a degree-p expansion misses a fraction ≈ p⁻³ of each factor's
+/// variance (1.0e-3 at p = 12 by quadrature), and 512 points add selection and aliasing error of
+/// the same order; measured 3.5e-3, the bound leaves a factor 6.
 const G_FUNCTION_TOLERANCE: f64 = 2e-2;
 
 /// Degree auto records what it tried, from 1, and keeps the degree of the smallest score.
