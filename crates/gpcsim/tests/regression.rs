@@ -633,3 +633,39 @@ fn oversized_design_matrix_is_refused() {
         }
     );
 }
+
+/// OLS with degree auto stops before the candidate basis outgrows the points, and refuses
+/// points too few for degree 1.
+#[test]
+fn ols_degree_auto_stays_determined() {
+    let inputs = uniforms(3, -PI, PI);
+    let x = sobol_uniform(200, 3, -PI, PI, 8);
+    let y: Vec<f64> = x.chunks(3).map(ishigami).collect();
+    let s = settings(RegressionMethod::Ols, RegressionDegree::Auto { max: 12 });
+    let fit = regression::fit(&inputs, &x, &y, 1, None, &s).unwrap();
+    // M(8) = 165 ≤ 200 < M(9) = 220.
+    assert!(
+        fit.degrees_tried.iter().all(|&(p, _)| p <= 8),
+        "{:?}",
+        fit.degrees_tried
+    );
+    assert!(fit.pce.basis().len() <= 200);
+    // Without sparsity 200 points afford degree 6 (84 terms; the corrected LOO error jumps from
+    // 0.28 to 2.9 at degree 7), whose truncation leaves index errors of a few 1e-2 (measured
+    // 3.4e-2): LARS reaches 1e-5 on the same budget.
+    let best = fit
+        .degrees_tried
+        .iter()
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap();
+    assert_eq!(best.0, fit.degree);
+    assert!(max_sobol_error(&fit, &ishigami_indices()) < 5e-2);
+    let err = regression::fit(&inputs, &x[..9], &y[..3], 1, None, &s).unwrap_err();
+    assert_eq!(
+        err,
+        RegressionError::UnderDetermined {
+            samples: 3,
+            terms: 4
+        }
+    );
+}
