@@ -43,6 +43,7 @@
 pub mod basis;
 pub mod collocation;
 pub mod convergence;
+pub mod design;
 pub mod diagnose;
 pub mod distribution;
 pub mod estimate;
@@ -56,6 +57,7 @@ pub mod quadrature;
 pub mod simulate;
 pub mod stability;
 pub mod stats;
+pub mod surrogate;
 pub mod system;
 pub mod tensor;
 pub mod test_models;

@@ -1,0 +1,395 @@
+//! Reading and writing the JSON documents of `docs/surrogate-format.md`.
+//!
+//! Reading is two passes over the text: a lenient header (`format_version`, `kind`) first, so
+//! that a newer version is reported as such rather than as an unknown field; then the strict
+//! document (`deny_unknown_fields`), whose serde errors keep their line and column.
+
+use super::{
+    ErrorMeasures, FORMAT_VERSION, NamedInput, Surrogate, SurrogateError, SurrogateSource,
+};
+use crate::basis::Basis;
+use crate::distribution::{Beta, Distribution, Gamma, Normal, Uniform};
+use crate::family::Family;
+use crate::pce::Pce;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// An input as written: the model file's keys, plus the family for readers in other languages.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct InputDoc {
+    pub name: String,
+    pub distribution: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub std: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shape: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beta: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub low: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub high: Option<f64>,
+    pub family: String,
+}
+
+#[derive(Debug, Deserialize)]
+struct Header {
+    format_version: u64,
+    kind: String,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct OutputDoc {
+    name: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    loo_error: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    q2: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    error_estimate: Option<f64>,
+    coefficients: Vec<Option<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SurrogateDoc {
+    #[allow(dead_code)] // checked by the header pass
+    format_version: u64,
+    #[allow(dead_code)]
+    kind: String,
+    source: SurrogateSource,
+    evaluations: usize,
+    inputs: Vec<InputDoc>,
+    basis: Vec<Vec<u16>>,
+    outputs: Vec<OutputDoc>,
+}
+
+/// The family as written: `hermite`, `legendre`, `laguerre(alpha=1)`, `jacobi(a=0.5, b=2)`.
+pub(crate) fn family_text(f: Family) -> String {
+    match f {
+        Family::Hermite | Family::Legendre => f.name().to_string(),
+        Family::Laguerre { alpha } => format!("laguerre(alpha={alpha})"),
+        Family::Jacobi { a, b } => format!("jacobi(a={a}, b={b})"),
+    }
+}
+
+pub(crate) fn input_doc(input: &NamedInput) -> InputDoc {
+    let mut doc = InputDoc {
+        name: input.name.clone(),
+        distribution: String::new(),
+        mean: None,
+        std: None,
+        shape: None,
+        scale: None,
+        alpha: None,
+        beta: None,
+        low: None,
+        high: None,
+        family: family_text(input.distribution.family()),
+    };
+    match input.distribution {
+        Distribution::Normal(n) => {
+            doc.distribution = "normal".into();
+            (doc.mean, doc.std) = (Some(n.mean()), Some(n.std()));
+        }
+        Distribution::Uniform(u) => {
+            doc.distribution = "uniform".into();
+            (doc.low, doc.high) = (Some(u.low()), Some(u.high()));
+        }
+        Distribution::Gamma(g) => {
+            doc.distribution = "gamma".into();
+            (doc.shape, doc.scale) = (Some(g.shape()), Some(g.scale()));
+        }
+        Distribution::Beta(b) => {
+            doc.distribution = "beta".into();
+            (doc.alpha, doc.beta) = (Some(b.alpha()), Some(b.beta()));
+            (doc.low, doc.high) = (Some(b.low()), Some(b.high()));
+        }
+    }
+    doc
+}
+
+pub(crate) fn read_input(doc: &InputDoc) -> Result<NamedInput, SurrogateError> {
+    let given = [
+        ("mean", doc.mean),
+        ("std", doc.std),
+        ("shape", doc.shape),
+        ("scale", doc.scale),
+        ("alpha", doc.alpha),
+        ("beta", doc.beta),
+        ("low", doc.low),
+        ("high", doc.high),
+    ];
+    let needs: &[&'static str] = match doc.distribution.as_str() {
+        "normal" => &["mean", "std"],
+        "uniform" => &["low", "high"],
+        "gamma" => &["shape", "scale"],
+        "beta" => &["alpha", "beta", "low", "high"],
+        other => {
+            return Err(SurrogateError::UnknownDistribution {
+                input: doc.name.clone(),
+                name: other.to_string(),
+            });
+        }
+    };
+    let mut values = Vec::with_capacity(needs.len());
+    for &(parameter, value) in &given {
+        match (needs.contains(&parameter), value) {
+            (true, Some(v)) => values.push(v),
+            (true, None) => {
+                return Err(SurrogateError::MissingParameter {
+                    input: doc.name.clone(),
+                    distribution: doc.distribution.clone(),
+                    parameter,
+                });
+            }
+            (false, Some(_)) => {
+                return Err(SurrogateError::UnexpectedParameter {
+                    input: doc.name.clone(),
+                    distribution: doc.distribution.clone(),
+                    parameter,
+                });
+            }
+            (false, None) => {}
+        }
+    }
+    let p = |name: &str| {
+        given
+            .iter()
+            .find(|(n, _)| *n == name)
+            .and_then(|(_, v)| *v)
+            .unwrap_or(f64::NAN)
+    };
+    let distribution: Distribution = match doc.distribution.as_str() {
+        "normal" => Normal::new(p("mean"), p("std")).map(Into::into),
+        "uniform" => Uniform::new(p("low"), p("high")).map(Into::into),
+        "gamma" => Gamma::new(p("shape"), p("scale")).map(Into::into),
+        _ => Beta::new(p("alpha"), p("beta"), p("low"), p("high")).map(Into::into),
+    }
+    .map_err(|source| SurrogateError::Distribution {
+        input: doc.name.clone(),
+        source,
+    })?;
+    let expected = family_text(distribution.family());
+    if doc.family != expected {
+        return Err(SurrogateError::FamilyMismatch {
+            input: doc.name.clone(),
+            found: doc.family.clone(),
+            expected,
+        });
+    }
+    Ok(NamedInput {
+        name: doc.name.clone(),
+        distribution,
+    })
+}
+
+/// Parses `text` as JSON into `T`, keeping the line and column of a failure.
+pub(crate) fn parse<T: for<'de> Deserialize<'de>>(text: &str) -> Result<T, SurrogateError> {
+    serde_json::from_str(text).map_err(|e| SurrogateError::Json {
+        line: e.line(),
+        column: e.column(),
+        message: e
+            .to_string()
+            .split(" at line ")
+            .next()
+            .unwrap_or_default()
+            .to_string(),
+    })
+}
+
+/// Checks the header: the version first, then the kind.
+pub(crate) fn check_header(text: &str, expected: &'static str) -> Result<(), SurrogateError> {
+    let header: Header = parse(text)?;
+    if header.format_version != u64::from(FORMAT_VERSION) {
+        return Err(SurrogateError::UnsupportedVersion {
+            found: header.format_version,
+            supported: FORMAT_VERSION,
+        });
+    }
+    if header.kind != expected {
+        return Err(SurrogateError::WrongKind {
+            found: header.kind,
+            expected,
+        });
+    }
+    Ok(())
+}
+
+/// The basis of the written multi-indices and, for each, its position in the basis (the basis
+/// is in graded order, the file need not be). The constant term must be written.
+pub(crate) fn read_basis(
+    dims: usize,
+    multi_indices: &[Vec<u16>],
+) -> Result<(Arc<Basis>, Vec<usize>), SurrogateError> {
+    if !multi_indices.iter().any(|a| a.iter().all(|&x| x == 0)) {
+        return Err(SurrogateError::MissingConstant);
+    }
+    let basis = Basis::from_multi_indices(dims, multi_indices)?;
+    let positions = multi_indices
+        .iter()
+        .map(|a| basis.index_of(a).expect("a term of the basis"))
+        .collect();
+    Ok((Arc::new(basis), positions))
+}
+
+/// Coefficients as written (file order) into basis order, refusing `null` and wrong lengths.
+pub(crate) fn read_coefficients(
+    label: impl Fn() -> String,
+    written: &[Option<f64>],
+    positions: &[usize],
+    out: &mut [f64],
+) -> Result<(), SurrogateError> {
+    if written.len() != positions.len() {
+        return Err(SurrogateError::CoefficientCount {
+            output: label(),
+            got: written.len(),
+            expected: positions.len(),
+        });
+    }
+    for (k, (c, &i)) in written.iter().zip(positions).enumerate() {
+        match c {
+            Some(v) if v.is_finite() => out[i] = *v,
+            _ => {
+                return Err(SurrogateError::NonFiniteCoefficient {
+                    output: label(),
+                    index: k,
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+fn read_measure(
+    outputs: &[OutputDoc],
+    get: impl Fn(&OutputDoc) -> Option<f64>,
+    measure: &'static str,
+) -> Result<Option<Vec<f64>>, SurrogateError> {
+    let values: Vec<Option<f64>> = outputs.iter().map(get).collect();
+    if values.iter().all(Option::is_none) {
+        return Ok(None);
+    }
+    let got = values.iter().filter(|v| v.is_some()).count();
+    if got != outputs.len() {
+        return Err(SurrogateError::ErrorMeasure {
+            measure,
+            got,
+            expected: outputs.len(),
+        });
+    }
+    Ok(Some(values.into_iter().flatten().collect()))
+}
+
+pub(crate) fn read_surrogate(text: &str) -> Result<Surrogate, SurrogateError> {
+    check_header(text, "surrogate")?;
+    let doc: SurrogateDoc = parse(text)?;
+    let inputs = doc
+        .inputs
+        .iter()
+        .map(read_input)
+        .collect::<Result<Vec<_>, _>>()?;
+    super::check_names("input", inputs.iter().map(|i| &i.name))?;
+    if inputs.is_empty() {
+        return Err(SurrogateError::InputCount { inputs: 0, dims: 0 });
+    }
+    let (basis, positions) = read_basis(inputs.len(), &doc.basis)?;
+    let m = basis.len();
+    let mut coefficients = vec![0.0; doc.outputs.len() * m];
+    for (o, out) in doc.outputs.iter().enumerate() {
+        read_coefficients(
+            || out.name.clone(),
+            &out.coefficients,
+            &positions,
+            &mut coefficients[o * m..(o + 1) * m],
+        )?;
+    }
+    let errors = ErrorMeasures {
+        loo_error: read_measure(&doc.outputs, |o| o.loo_error, "loo_error")?,
+        q2: read_measure(&doc.outputs, |o| o.q2, "q2")?,
+        error_estimate: read_measure(&doc.outputs, |o| o.error_estimate, "error_estimate")?,
+    };
+    let families = inputs.iter().map(|i| i.distribution.family()).collect();
+    let pce =
+        Pce::new(basis, families, doc.outputs.len(), coefficients).expect("shapes checked above");
+    let names = doc.outputs.into_iter().map(|o| o.name).collect();
+    Surrogate::new(inputs, names, pce, doc.source, errors, doc.evaluations)
+}
+
+/// `"key": value` with the value compact JSON.
+pub(crate) fn field(key: &str, value: &impl Serialize) -> String {
+    format!(
+        "\"{key}\": {}",
+        serde_json::to_string(value).expect("plain data serialises")
+    )
+}
+
+/// A JSON array written one element per line, indented by `indent` spaces.
+pub(crate) fn lines<T: Serialize>(items: impl IntoIterator<Item = T>, indent: usize) -> String {
+    let pad = " ".repeat(indent);
+    let body: Vec<String> = items
+        .into_iter()
+        .map(|x| {
+            format!(
+                "{pad}  {}",
+                serde_json::to_string(&x).expect("plain data serialises")
+            )
+        })
+        .collect();
+    if body.is_empty() {
+        "[]".to_string()
+    } else {
+        format!("[\n{}\n{pad}]", body.join(",\n"))
+    }
+}
+
+/// The common head of both kinds: version, kind, source, evaluations, inputs and basis.
+pub(crate) fn write_head(
+    kind: &str,
+    source: SurrogateSource,
+    evaluations: usize,
+    inputs: &[NamedInput],
+    basis: &Basis,
+) -> Vec<String> {
+    vec![
+        field("format_version", &FORMAT_VERSION),
+        field("kind", &kind),
+        field("source", &source),
+        field("evaluations", &evaluations),
+        format!("\"inputs\": {}", lines(inputs.iter().map(input_doc), 2)),
+        format!("\"basis\": {}", lines(basis.iter(), 2)),
+    ]
+}
+
+/// The fields as one JSON object, one per line.
+pub(crate) fn object(fields: &[String]) -> String {
+    format!("{{\n  {}\n}}\n", fields.join(",\n  "))
+}
+
+pub(crate) fn write_surrogate(s: &Surrogate) -> String {
+    let mut fields = write_head(
+        "surrogate",
+        s.source,
+        s.evaluations,
+        &s.inputs,
+        s.pce.basis(),
+    );
+    let pick = |v: &Option<Vec<f64>>, o: usize| v.as_ref().map(|v| v[o]);
+    let outputs = s.outputs.iter().enumerate().map(|(o, name)| OutputDoc {
+        name: name.clone(),
+        loo_error: pick(&s.errors.loo_error, o),
+        q2: pick(&s.errors.q2, o),
+        error_estimate: pick(&s.errors.error_estimate, o),
+        coefficients: s.pce.coefficients(o).iter().map(|&c| Some(c)).collect(),
+    });
+    fields.push(format!("\"outputs\": {}", lines(outputs, 2)));
+    object(&fields)
+}
