@@ -57,7 +57,7 @@ pub use stats::{
     Density, Moments, OutputStatistics, Probability, Quantile, StatsRequest, SurrogateStatistics,
     statistics,
 };
-// pub use trajectory::TrajectorySurrogate;
+pub use trajectory::{Bands, TrajectorySurrogate};
 
 use crate::basis::BasisError;
 use crate::distribution::{Distribution, DistributionError};

@@ -119,3 +119,104 @@ pub fn probability(events: usize, samples: usize) -> Probability {
         note,
     }
 }
+
+/// The order statistic `k` (0-based) of `values`, reordering them (O(N)).
+fn order_statistic(values: &mut [f64], k: usize) -> f64 {
+    *values.select_nth_unstable_by(k, f64::total_cmp).1
+}
+
+/// The type-7 p-quantile of unsorted `values` by selection (O(N)), reordering them.
+fn selected_quantile(values: &mut [f64], p: f64) -> f64 {
+    let n = values.len();
+    let h = (n - 1) as f64 * p.clamp(0.0, 1.0);
+    let k = (h.floor() as usize).min(n - 1);
+    let frac = h - k as f64;
+    let low = order_statistic(values, k);
+    if frac > 0.0 && k + 1 < n {
+        // After selection every value beyond k is ≥ the k-th: the next one is their minimum.
+        let next = values[k + 1..]
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        low + frac * (next - low)
+    } else {
+        low
+    }
+}
+
+/// The same quantiles and standard errors as [`quantile`] on the sorted sample with Silverman's
+/// bandwidth ([`super::kde::silverman_bandwidth`]), computed from unsorted `values` by
+/// selection in O(N) per probability (no sort), reordering them: for many samples at many
+/// recorded times.
+///
+/// # Panics
+///
+/// If `values` is empty.
+pub fn quantiles_unsorted(values: &mut [f64], probabilities: &[f64]) -> Vec<Quantile> {
+    let n = values.len();
+    let mean = values.iter().sum::<f64>() / n as f64;
+    let sd = if n > 1 {
+        (values.iter().map(|y| (y - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+    } else {
+        0.0
+    };
+    let iqr = selected_quantile(values, 0.75) - selected_quantile(values, 0.25);
+    let spread = if iqr > 0.0 { sd.min(iqr / 1.34) } else { sd };
+    let h = if n > 1 {
+        0.9 * spread * (n as f64).powf(-0.2)
+    } else {
+        0.0
+    };
+    probabilities
+        .iter()
+        .map(|&p| {
+            let value = selected_quantile(values, p);
+            let standard_error = if h > 0.0 {
+                let norm = n as f64 * h * (2.0 * std::f64::consts::PI).sqrt();
+                let f: f64 = values
+                    .iter()
+                    .map(|&y| {
+                        let u = (value - y) / h;
+                        if u.abs() < 8.0 {
+                            (-0.5 * u * u).exp()
+                        } else {
+                            0.0
+                        }
+                    })
+                    .sum::<f64>()
+                    / norm;
+                (p * (1.0 - p) / n as f64).sqrt() / f
+            } else {
+                0.0
+            };
+            Quantile {
+                probability: p,
+                value,
+                standard_error,
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surrogate::kde::silverman_bandwidth;
+
+    #[test]
+    fn selection_gives_the_sorted_quantiles() {
+        let values: Vec<f64> = (0..1001)
+            .map(|i| ((i * 7919) % 1001) as f64 * 0.37 - 3.0)
+            .collect();
+        let mut sorted = values.clone();
+        sorted.sort_by(f64::total_cmp);
+        let h = silverman_bandwidth(&sorted);
+        let ps = [0.01, 0.05, 0.3333, 0.5, 0.95, 0.999];
+        let mut work = values.clone();
+        for (a, &p) in quantiles_unsorted(&mut work, &ps).iter().zip(&ps) {
+            let b = quantile(&sorted, p, h);
+            assert_eq!(a.value, b.value, "p {p}");
+            assert!((a.standard_error - b.standard_error).abs() < 1e-12 * b.standard_error);
+        }
+    }
+}
