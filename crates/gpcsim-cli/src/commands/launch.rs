@@ -6,10 +6,11 @@ use gpcsim::integrate::Integrator;
 use gpcsim::method::{Method, MethodInfo, StochasticGalerkin};
 use gpcsim::montecarlo::MonteCarlo;
 use gpcsim_model::Overrides;
-use gpcsim_report::study::{self, StudyResults};
+use gpcsim_report::study::{self, StudyResults, bands};
 use serde_json::json;
 use std::path::PathBuf;
 
+use super::run::{BandArgs, trajectory_surrogate, write_surrogate_outputs};
 use crate::{progress, summary};
 
 /// The truck launch study (the main job): stochastic Galerkin against a Monte Carlo baseline.
@@ -17,8 +18,11 @@ use crate::{progress, summary};
 /// The truck launch and 1-2 upshift torque phase of models/truck-launch.toml (described in
 /// docs/launch-model.md), embedded: no input file needed. Intrusive stochastic Galerkin over (c, d, u1, lambda_c) with Hermite chaos of
 /// total degree P, against a Monte Carlo baseline on the same integrator and step. Writes
-/// stats.csv, sobol.csv, mc_stats.csv, discrepancy.csv, summary.json and figures (SVG and PNG)
-/// into DIR, and prints a summary table.
+/// stats.csv, sobol.csv, mc_stats.csv, discrepancy.csv, summary.json, pce.json (the PCE
+/// trajectory as a surrogate) and figures (SVG and PNG) into DIR, and prints a summary table.
+/// With --quantiles and --exceed also quantile bands and exceedance probabilities over time
+/// (quantiles.csv, exceedance.csv and their figures), from --stat-samples surrogate samples
+/// drawn with --seed.
 #[derive(Debug, Args)]
 pub struct LaunchArgs {
     /// Total degree of the Hermite chaos (M = (P+4)!/(4! P!) terms).
@@ -55,6 +59,8 @@ pub struct LaunchArgs {
     /// Output directory.
     #[arg(long, default_value = "gpcsim-out/launch")]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub bands: BandArgs,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -103,7 +109,11 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
     let (samples, seed) = (args.mc as u64, args.seed as u64);
     let model = truck(&args)?;
     // The output directory is claimed, and the figures checked, before anything is computed.
+    let request = args.bands.request(&model.system, seed)?;
     study::validate_figures(&model.system, !args.no_mc, true)?;
+    if let Some(r) = &request {
+        bands::validate_band_figures(&model.system, r.conditions.len())?;
+    }
     let out_dir = crate::outputs::claim(&args.out)?;
     let system = &model.system;
     let problem = model.problem();
@@ -188,7 +198,14 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
             format!("MC N={}", m.cost.model_evaluations)
         }),
     };
-    let files = study::write_all(&out_dir, &results, &summary)?;
+    let mut files = study::write_all(&out_dir, &results, &summary)?;
+    let surrogate = trajectory_surrogate(system, &gpc)?.expect("Galerkin has a PCE");
+    files.extend(write_surrogate_outputs(
+        out_dir.path(),
+        &surrogate,
+        &results,
+        request.as_ref(),
+    )?);
     let written = out_dir.commit(&files)?;
 
     // Terminal table.

@@ -4,17 +4,25 @@ use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use gpcsim::collocation::{Collocation, Grid};
 use gpcsim::estimate::{AutoDegree, Spectral};
-use gpcsim::method::{Checks, Method, StochasticGalerkin};
+use gpcsim::method::{Checks, Method, MethodInfo, Solution, StochasticGalerkin};
 use gpcsim::montecarlo::{MonteCarlo, Sampling};
-use gpcsim_report::study::{self, StudyResults};
-use std::path::PathBuf;
+use gpcsim::surrogate::stats::MIN_SAMPLES;
+use gpcsim::surrogate::{
+    Condition, NamedInput, StatsRequest, SurrogateSource, TrajectorySurrogate,
+};
+use gpcsim::system::System;
+use gpcsim_report::study::{self, StudyResults, bands};
+use std::path::{Path, PathBuf};
 
 use crate::{progress, report, summary};
 
 /// Any model file, by Galerkin, collocation or Monte Carlo.
 ///
 /// Runs a TOML model file (see `gpcsim model truck-launch` for an example) and writes
-/// stats.csv, sobol.csv (gPC methods), summary.json and figures into DIR.
+/// stats.csv, sobol.csv (gPC methods), summary.json, pce.json (gPC methods: the PCE trajectory
+/// as a surrogate) and figures into DIR. With --quantiles and --exceed (gPC methods) also
+/// quantile bands and exceedance probabilities over time, from --stat-samples surrogate
+/// samples drawn with --seed.
 ///
 /// galerkin: intrusive stochastic Galerkin over each input's own Askey family; every polynomial
 /// term is projected exactly, while non-polynomial functions of uncertain quantities (exp, log,
@@ -57,7 +65,145 @@ pub struct RunArgs {
     /// Output directory (default gpcsim-out/<model name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub bands: BandArgs,
 }
+
+/// Quantile bands and exceedance probabilities over time, from the PCE trajectory
+/// (galerkin and collocation; Monte Carlo has no PCE).
+#[derive(Debug, Args)]
+pub struct BandArgs {
+    /// Quantile bands over time: probabilities in (0, 1), comma-separated, e.g. 0.05,0.95;
+    /// writes quantiles.csv and quantiles.svg/png from --stat-samples surrogate samples.
+    #[arg(long)]
+    pub quantiles: Option<String>,
+    /// Exceedance probability over time of a condition on a state, e.g. "tau_s > 5000"
+    /// (>, >=, <, <=); repeatable; writes exceedance.csv and exceedance.svg/png.
+    #[arg(long = "exceed")]
+    pub exceed: Vec<String>,
+    /// Surrogate samples for --quantiles and --exceed (default 10000), drawn with --seed.
+    #[arg(long, allow_negative_numbers = true)]
+    pub stat_samples: Option<i64>,
+}
+
+impl BandArgs {
+    /// Whether quantiles or exceedances were asked for.
+    pub fn requested(&self) -> bool {
+        self.quantiles.is_some() || !self.exceed.is_empty()
+    }
+
+    /// The statistics request of these flags for `system`, checked before anything is
+    /// computed (`None` when nothing was asked for).
+    pub fn request(&self, system: &System, seed: u64) -> anyhow::Result<Option<StatsRequest>> {
+        if !self.requested() {
+            if self.stat_samples.is_some() {
+                bail!("--stat-samples needs --quantiles or --exceed");
+            }
+            return Ok(None);
+        }
+        let quantiles = match &self.quantiles {
+            None => Vec::new(),
+            Some(text) => text
+                .split(',')
+                .map(|p| {
+                    let p = p.trim();
+                    match p.parse::<f64>() {
+                        Ok(v) if v > 0.0 && v < 1.0 => Ok(v),
+                        _ => Err(anyhow::anyhow!(
+                            "--quantiles: \"{p}\" is not a probability strictly between 0 and 1"
+                        )),
+                    }
+                })
+                .collect::<anyhow::Result<Vec<f64>>>()?,
+        };
+        let names = system.state_names();
+        let mut conditions = Vec::with_capacity(self.exceed.len());
+        for text in &self.exceed {
+            let c: Condition = text.parse().map_err(|e| anyhow::anyhow!("--exceed: {e}"))?;
+            if !names.iter().any(|n| *n == c.output) {
+                bail!(
+                    "--exceed \"{text}\": unknown state \"{}\" (the states are {})",
+                    c.output,
+                    names.join(", ")
+                );
+            }
+            conditions.push(c);
+        }
+        let samples = self.stat_samples.unwrap_or(DEFAULT_STAT_SAMPLES as i64);
+        if samples < MIN_SAMPLES as i64 {
+            bail!("--stat-samples must be at least {MIN_SAMPLES}, got {samples}");
+        }
+        Ok(Some(StatsRequest {
+            quantiles,
+            conditions,
+            samples: samples as usize,
+            seed,
+        }))
+    }
+}
+
+/// Surrogate samples for the bands unless `--stat-samples` says otherwise.
+pub const DEFAULT_STAT_SAMPLES: usize = 10_000;
+
+/// The trajectory surrogate of a spectral solution: its PCE with the system's input and state
+/// names, the method and the error estimate (per state, the larger of the mean's and the
+/// standard deviation's largest estimated error). `None` for Monte Carlo.
+pub fn trajectory_surrogate(
+    system: &System,
+    solution: &Solution,
+) -> anyhow::Result<Option<TrajectorySurrogate>> {
+    let Some(pce) = &solution.pce else {
+        return Ok(None);
+    };
+    let source = match solution.method {
+        MethodInfo::Galerkin { .. } => SurrogateSource::Galerkin,
+        MethodInfo::Collocation { .. } => SurrogateSource::Collocation,
+        _ => return Ok(None),
+    };
+    let inputs = system
+        .inputs
+        .iter()
+        .map(|i| NamedInput::new(i.name.clone(), i.distribution))
+        .collect();
+    let states = system.state_names().iter().map(|s| s.to_string()).collect();
+    let error_estimate = solution.error_estimate.as_ref().map(|e| {
+        e.mean_max
+            .iter()
+            .zip(&e.std_max)
+            .map(|(m, s)| m.max(*s))
+            .collect()
+    });
+    let evaluations = solution.cost.model_evaluations as usize;
+    Ok(Some(TrajectorySurrogate::new(
+        inputs,
+        states,
+        pce.clone(),
+        source,
+        error_estimate,
+        evaluations,
+    )?))
+}
+
+/// Writes `pce.json` (the trajectory surrogate) and, for `request`, the quantile and
+/// exceedance tables and figures into the staging directory `dir`; returns the files.
+pub fn write_surrogate_outputs(
+    dir: &Path,
+    surrogate: &TrajectorySurrogate,
+    results: &StudyResults,
+    request: Option<&StatsRequest>,
+) -> anyhow::Result<Vec<PathBuf>> {
+    let path = dir.join(PCE_FILE);
+    surrogate.save(&path)?;
+    let mut files = vec![path];
+    if let Some(request) = request {
+        let bands = surrogate.bands(request)?;
+        files.extend(bands::write_bands(dir, results, &bands)?);
+    }
+    Ok(files)
+}
+
+/// The trajectory surrogate's file name in the output directory.
+pub const PCE_FILE: &str = "pce.json";
 
 /// `--degree`: a number or `auto`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -123,12 +269,20 @@ fn check_options(args: &RunArgs) -> anyhow::Result<()> {
         if args.samples.is_some() {
             return Err(not_for("--samples", "mc"));
         }
-        if args.seed.is_some() {
-            return Err(not_for("--seed", "mc"));
+        if args.seed.is_some() && !args.bands.requested() {
+            return Err(not_for(
+                "--seed",
+                "mc, and the samples of --quantiles and --exceed",
+            ));
         }
         if args.qmc {
             return Err(not_for("--qmc", "mc"));
         }
+    }
+    if args.method == MethodName::Mc && args.bands.requested() {
+        bail!(
+            "--quantiles and --exceed need a PCE, and Monte Carlo has none: use --method galerkin or collocation"
+        );
     }
     if !(args.tolerance.is_finite() && args.tolerance > 0.0) {
         bail!(
@@ -199,8 +353,12 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         stability: true,
     };
     let degree = args.degree.unwrap_or(DegreeArg::Auto);
+    let request = args.bands.request(system, args.seed.unwrap_or(1) as u64)?;
     // The output directory is claimed, and the figures checked, before anything is computed.
     study::validate_figures(system, false, args.method != MethodName::Mc)?;
+    if let Some(r) = &request {
+        bands::validate_band_figures(system, r.conditions.len())?;
+    }
     let out_dir = crate::outputs::claim(&out)?;
     let samples = args.samples.unwrap_or(100_000) as u64;
     let (method, label): (Box<dyn Method>, String) = match (args.method, degree) {
@@ -313,8 +471,19 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         baseline: None,
         baseline_label: String::new(),
     };
-    let files = study::write_all(&out_dir, &results, &summary)
+    let mut files = study::write_all(&out_dir, &results, &summary)
         .with_context(|| format!("writing outputs of {}", model.name))?;
+    match trajectory_surrogate(system, &solution)? {
+        Some(surrogate) => files.extend(write_surrogate_outputs(
+            out_dir.path(),
+            &surrogate,
+            &results,
+            request.as_ref(),
+        )?),
+        None => notes.push(format!(
+            "note: Monte Carlo has no PCE: no {PCE_FILE} written (use --method galerkin or collocation for a surrogate)"
+        )),
+    }
     let written = out_dir.commit(&files)?;
     for note in notes {
         eprintln!("{note}");

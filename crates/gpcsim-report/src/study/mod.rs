@@ -11,6 +11,7 @@
 //! | `summary.json` | the run's summary (the serialised solutions and the problem) |
 //! | `stats.svg/png`, `sobol_total.*`, `discrepancy.*` | the figures |
 
+pub mod bands;
 pub mod convergence;
 
 use crate::csv::{CsvOut, format_f64, format_opt_f64};
