@@ -80,6 +80,28 @@ fn json_round_trip_is_exact() {
 }
 
 #[test]
+fn json_round_trip_is_bit_exact_for_arbitrary_coefficients() {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(17);
+    let basis = Basis::total_degree(2, 6).unwrap();
+    let c: Vec<f64> = (0..basis.len())
+        .map(|_| (rng.random::<f64>() - 0.5) * 10f64.powi(rng.random_range(-12..12)))
+        .collect();
+    let s = surrogate(
+        vec![
+            NamedInput::new("a", Normal::new(0.1, 0.3).unwrap()),
+            NamedInput::new("b", Uniform::new(-1.0 / 3.0, 2.0 / 7.0).unwrap()),
+        ],
+        basis,
+        &["y"],
+        c,
+    );
+    let back = Surrogate::from_json(&s.to_json(), "s.json").unwrap();
+    assert_eq!(back.pce().all_coefficients(), s.pce().all_coefficients());
+    assert_eq!(back.inputs(), s.inputs());
+}
+
+#[test]
 fn save_and_load_through_a_file() {
     let dir = std::env::temp_dir().join(format!("gpcsim-surrogate-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
