@@ -4,10 +4,10 @@
 
 use gpcsim::basis::Basis;
 use gpcsim::distribution::{Distribution, Gamma, Normal, Uniform};
-use gpcsim::pce::Pce;
+use gpcsim::pce::{Pce, PceTrajectory};
 use gpcsim::surrogate::{
     Condition, ErrorMeasures, NamedInput, StatsRequest, Surrogate, SurrogateError, SurrogateSource,
-    statistics,
+    TrajectorySurrogate, statistics,
 };
 use gpcsim::tolerance::EXACT_RELATIVE;
 use statrs::distribution::{ContinuousCDF, Normal as StatrsNormal};
@@ -552,4 +552,128 @@ fn statistics_serialise_with_conditions_as_text() {
     let json = serde_json::to_value(&stats).unwrap();
     assert_eq!(json["exceedances"][0][0], "z > 1");
     assert_eq!(json["outputs"][1]["name"], "z");
+}
+
+/// y(t) = 1 + t ξ for ξ ~ U(−1, 1) (via φ₁ = √3 ξ) and z(t) = 2 − t ξ, at t = 0, 0.5, 1.
+fn linear_trajectory() -> TrajectorySurrogate {
+    let input = NamedInput::new("u", Uniform::new(-1.0, 1.0).unwrap());
+    let basis = Arc::new(Basis::total_degree(1, 1).unwrap());
+    let mut t = PceTrajectory::with_capacity(basis, vec![input.distribution.family()], 2, 3);
+    for time in [0.0, 0.5, 1.0] {
+        let b = time / 3f64.sqrt();
+        t.push(time, &[1.0, b, 2.0, -b]);
+    }
+    TrajectorySurrogate::new(
+        vec![input],
+        vec!["y".into(), "z".into()],
+        t,
+        SurrogateSource::Collocation,
+        Some(vec![1e-9, 2e-9]),
+        2,
+    )
+    .unwrap()
+}
+
+#[test]
+fn trajectory_round_trip_and_bands_match_the_uniform_closed_form() {
+    let s = linear_trajectory();
+    let back = TrajectorySurrogate::from_json(&s.to_json(), "pce.json").unwrap();
+    assert_eq!(back.trajectory().coefficients, s.trajectory().coefficients);
+    assert_eq!(back.trajectory().times, s.trajectory().times);
+    assert_eq!(back.error_estimate(), s.error_estimate());
+    assert_eq!(back.states(), s.states());
+    let request = request(&[0.1, 0.9], &["y > 1.25", "z < 1.75"], 20_000, 3);
+    let bands = s.bands(&request).unwrap();
+    for (r, time) in [0.0, 0.5, 1.0].into_iter().enumerate() {
+        for (q, p) in [0.1, 0.9].into_iter().enumerate() {
+            // y ~ U(1 − t, 1 + t): q_p = 1 + t (2p − 1); z = 2 − t ξ: q_p = 2 + t (2p − 1).
+            for (state, centre) in [(0, 1.0), (1, 2.0)] {
+                let v = bands.quantile(r, state, q);
+                let truth = centre + time * (2.0 * p - 1.0);
+                assert!(
+                    (v.value - truth).abs() <= SE_BAND * v.standard_error + 1e-15,
+                    "t {time} state {state} p {p}: {v:?} vs {truth}"
+                );
+            }
+        }
+        // P(y > 1.25) = P(ξ > 0.25/t) = (1 − 0.25/t)/2 where positive; P(z < 1.75) the same.
+        let truth = if time > 0.25 {
+            (1.0 - 0.25 / time) / 2.0
+        } else {
+            0.0
+        };
+        for c in 0..2 {
+            let p = bands.exceedance(r, c);
+            assert!(
+                (p.value - truth).abs() <= SE_BAND * p.standard_error,
+                "{p:?} vs {truth}"
+            );
+        }
+    }
+    // The step's surrogate is the same function.
+    let at = s.at(2);
+    assert_eq!(at.outputs(), ["y", "z"]);
+    assert_eq!(at.evaluate_many(&[0.5]).unwrap(), [1.5, 1.5]);
+}
+
+#[test]
+fn trajectory_reading_and_checks_refuse_inconsistent_documents() {
+    use serde_json::json;
+    let s = linear_trajectory();
+    let edit = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut doc: serde_json::Value = serde_json::from_str(&s.to_json()).unwrap();
+        f(&mut doc);
+        TrajectorySurrogate::from_json(&doc.to_string(), "pce.json")
+            .unwrap_err()
+            .to_string()
+    };
+    let cases: Vec<(Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
+        (
+            Box::new(|d| d["kind"] = json!("surrogate")),
+            "kind is \"surrogate\"",
+        ),
+        (
+            Box::new(|d| d["steps"][1]["t"] = json!(0.0)),
+            "times are not finite and increasing",
+        ),
+        (
+            Box::new(|d| {
+                d["steps"][1]["coefficients"].as_array_mut().unwrap().pop();
+            }),
+            "one coefficient list per state",
+        ),
+        (
+            Box::new(|d| d["steps"][2]["coefficients"][1] = json!([2.0])),
+            "z at step 2: 1 coefficients for a basis of 2 terms",
+        ),
+        (
+            Box::new(|d| d["states"][1]["name"] = json!("y")),
+            "state name \"y\"",
+        ),
+        (
+            Box::new(|d| {
+                d["states"][0]
+                    .as_object_mut()
+                    .unwrap()
+                    .remove("error_estimate");
+            }),
+            "error measure error_estimate",
+        ),
+    ];
+    for (f, expected) in cases {
+        let e = edit(&*f);
+        assert!(
+            e.starts_with("pce.json: ") && e.contains(expected),
+            "{expected:?} in {e:?}"
+        );
+    }
+    // A surrogate file is not a trajectory, and the other way round.
+    let e = Surrogate::from_json(&s.to_json(), "pce.json").unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("kind is \"trajectory\", expected \"surrogate\""),
+        "{e}"
+    );
+    let e = s.bands(&request(&[0.5], &["w > 1"], 1000, 0)).unwrap_err();
+    assert!(e.to_string().contains("unknown output \"w\""), "{e}");
 }
