@@ -86,7 +86,7 @@ fn decay_exceedance_and_quantiles_match_the_closed_form_within_three_standard_er
     for row in &rows {
         let t: f64 = row[0].parse().unwrap();
         let n = (t / DT).round() as usize;
-        if n % 100 != 0 || n == 0 {
+        if !n.is_multiple_of(100) || n == 0 {
             continue;
         }
         let (p, se): (f64, f64) = (row[2].parse().unwrap(), row[3].parse().unwrap());

@@ -148,6 +148,9 @@ fn a_written_basis_in_any_order_reads_back_to_the_same_function() {
     );
 }
 
+/// An edit of a JSON document, for the strict-reading tests.
+type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+
 /// Edits the JSON of `s` with `edit` and returns the reading error.
 fn read_error(s: &Surrogate, edit: impl Fn(&mut serde_json::Value)) -> String {
     let mut doc: serde_json::Value = serde_json::from_str(&s.to_json()).unwrap();
@@ -161,7 +164,7 @@ fn read_error(s: &Surrogate, edit: impl Fn(&mut serde_json::Value)) -> String {
 fn strict_reading_names_what_is_wrong() {
     use serde_json::json;
     let s = linear_normal();
-    let cases: Vec<(Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
+    let cases: Vec<(Edit, &str)> = vec![
         (
             Box::new(|d| d["format_version"] = json!(2)),
             "format_version 2",
@@ -283,10 +286,10 @@ fn evaluation_matches_the_formula_and_checks_points() {
 fn new_refuses_inconsistent_parts() {
     let basis = Arc::new(Basis::total_degree(2, 1).unwrap());
     let n = |name: &str| NamedInput::new(name, Normal::new(0.0, 1.0).unwrap());
-    let hermite = vec![Normal::new(0.0, 1.0).unwrap().into(); 2]
+    let hermite: Vec<_> = [Distribution::from(Normal::new(0.0, 1.0).unwrap()); 2]
         .iter()
         .map(Distribution::family)
-        .collect::<Vec<_>>();
+        .collect();
     let pce = Pce::new(basis.clone(), hermite.clone(), 1, vec![1.0, 2.0, 3.0]).unwrap();
     let new = |inputs, outputs: Vec<&str>, pce: Pce| {
         Surrogate::new(
@@ -627,7 +630,7 @@ fn trajectory_reading_and_checks_refuse_inconsistent_documents() {
             .unwrap_err()
             .to_string()
     };
-    let cases: Vec<(Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
+    let cases: Vec<(Edit, &str)> = vec![
         (
             Box::new(|d| d["kind"] = json!("surrogate")),
             "kind is \"surrogate\"",
