@@ -71,9 +71,9 @@ const NODE_CHUNK: usize = 4096;
 /// Mean, standard deviation, skewness and kurtosis of one output.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Moments {
-    /// E[y], exact.
+    /// The mean `E[y]`, exact.
     pub mean: f64,
-    /// √Var[y], exact.
+    /// The standard deviation `√Var[y]`, exact.
     pub std: f64,
     /// E[(y − μ)³]/σ³.
     pub skewness: f64,
