@@ -13,7 +13,7 @@
 //! the basis once per sample (the N × M matrix Φ), and at each recorded step forms the N × S
 //! values `Φ C_rᵀ`; quantiles (by selection, [`super::quantile::quantiles_unsorted`]) and
 //! exceedance fractions with their standard errors follow as in [`super::quantile`]. The cost
-//! is N·M·d for Φ and N·M·S per step, nothing is sorted, and steps run in parallel with
+//! is N·M·d for Φ and N·M·S per step (blocked matrix products of 16 steps), nothing is sorted, and steps run in parallel with
 //! results independent of the thread count. The same samples serve every step, so the bands
 //! are smooth in time and their errors correlated across steps.
 //!
@@ -54,6 +54,10 @@ use crate::pce::PceTrajectory;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// Recorded steps per blocked product `Φ C_blockᵀ` in [`TrajectorySurrogate::bands`]: large
+/// enough for an efficient matrix product, small enough (N × 16 S values) to stay in memory.
+const STEP_BLOCK: usize = 16;
 
 /// The PCE trajectory of an ODE solution with named inputs and states (see the
 /// [module documentation](self)).
@@ -339,7 +343,8 @@ impl TrajectorySurrogate {
             *x = self.inputs[k % d].distribution.to_standard(*x);
         }
         let pce = t.at(0);
-        let phi = basis_matrix(&pce, &xi);
+        // Φ (N × M) once, column-major for the blocked products below.
+        let phi = nalgebra::DMatrix::from_row_slice(n, m, &basis_matrix(&pce, &xi));
         drop(xi);
         let condition_states: Vec<usize> = request
             .conditions
@@ -351,38 +356,51 @@ impl TrajectorySurrogate {
                     .expect("checked")
             })
             .collect();
-        let per_step: Vec<(Vec<Quantile>, Vec<Probability>)> = (0..t.len())
+        let states = t.states;
+        let blocks: Vec<usize> = (0..t.len()).step_by(STEP_BLOCK).collect();
+        let per_block: Vec<Vec<(Vec<Quantile>, Vec<Probability>)>> = blocks
             .into_par_iter()
-            .map(|r| {
-                let mut values = vec![0.0; n];
-                let mut quantiles = Vec::with_capacity(t.states * request.quantiles.len());
-                let mut exceedances = vec![None; request.conditions.len()];
-                for s in 0..t.states {
-                    let c = t.coefficients(r, s);
-                    for (v, row) in values.iter_mut().zip(phi.chunks(m)) {
-                        *v = c.iter().zip(row).map(|(a, b)| a * b).sum();
-                    }
-                    for (k, cond) in request.conditions.iter().enumerate() {
-                        if condition_states[k] == s {
-                            exceedances[k] =
-                                Some(quantile::exceedance(values.iter().copied(), cond));
+            .map(|first| {
+                let steps = STEP_BLOCK.min(t.len() - first);
+                // The block's coefficients, (step, state)-major, are column-major M × (steps·S):
+                // one product gives every state at every step of the block, column by column.
+                let c = nalgebra::DMatrix::from_column_slice(
+                    m,
+                    steps * states,
+                    &t.coefficients[first * states * m..(first + steps) * states * m],
+                );
+                let mut y = &phi * c;
+                (0..steps)
+                    .map(|b| {
+                        let mut quantiles = Vec::with_capacity(states * request.quantiles.len());
+                        let mut exceedances = vec![None; request.conditions.len()];
+                        for s in 0..states {
+                            let mut column = y.column_mut(b * states + s);
+                            let values = column.as_mut_slice();
+                            for (k, cond) in request.conditions.iter().enumerate() {
+                                if condition_states[k] == s {
+                                    exceedances[k] =
+                                        Some(quantile::exceedance(values.iter().copied(), cond));
+                                }
+                            }
+                            if !request.quantiles.is_empty() {
+                                quantiles.extend(quantile::quantiles_unsorted(
+                                    values,
+                                    &request.quantiles,
+                                ));
+                            }
                         }
-                    }
-                    if !request.quantiles.is_empty() {
-                        quantiles.extend(quantile::quantiles_unsorted(
-                            &mut values,
-                            &request.quantiles,
-                        ));
-                    }
-                }
-                let exceedances = exceedances
-                    .into_iter()
-                    .map(|p| p.expect("every condition names a state"))
-                    .collect();
-                (quantiles, exceedances)
+                        let exceedances = exceedances
+                            .into_iter()
+                            .map(|p| p.expect("every condition names a state"))
+                            .collect();
+                        (quantiles, exceedances)
+                    })
+                    .collect()
             })
             .collect();
-        let (quantiles, exceedances): (Vec<_>, Vec<_>) = per_step.into_iter().unzip();
+        let per_step = per_block.into_iter().flatten();
+        let (quantiles, exceedances): (Vec<_>, Vec<_>) = per_step.unzip();
         Ok(Bands {
             times: t.times.clone(),
             states: self.states.clone(),
