@@ -125,7 +125,7 @@ pub struct Density {
 }
 
 /// What to compute beyond the moments and Sobol' indices.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct StatsRequest {
     /// Quantile probabilities, each in (0, 1).
     pub quantiles: Vec<f64>,
