@@ -680,3 +680,23 @@ fn trajectory_reading_and_checks_refuse_inconsistent_documents() {
     let e = s.bands(&request(&[0.5], &["w > 1"], 1000, 0)).unwrap_err();
     assert!(e.to_string().contains("unknown output \"w\""), "{e}");
 }
+
+#[test]
+fn bands_and_statistics_do_not_depend_on_the_thread_count() {
+    let s = linear_trajectory();
+    let request = request(&[0.05, 0.95], &["y > 1.2"], 5000, 8);
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    assert_eq!(
+        s.bands(&request).unwrap(),
+        one.install(|| s.bands(&request)).unwrap()
+    );
+    let m = mixed();
+    let r = StatsRequest::default();
+    assert_eq!(
+        statistics(&m, &r).unwrap(),
+        one.install(|| statistics(&m, &r)).unwrap()
+    );
+}

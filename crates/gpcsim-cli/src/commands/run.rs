@@ -62,7 +62,7 @@ pub struct RunArgs {
     /// Monte Carlo with scrambled Sobol' points instead of pseudo-random ones.
     #[arg(long)]
     pub qmc: bool,
-    /// Output directory (default gpcsim-out/<model name>).
+    /// Output directory (default `gpcsim-out/<model name>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
     #[command(flatten)]
