@@ -10,7 +10,7 @@ use gpcsim_report::study::{self, StudyResults, bands};
 use serde_json::json;
 use std::path::PathBuf;
 
-use super::run::{BandArgs, trajectory_surrogate, write_surrogate_outputs};
+use super::run::{BandArgs, surrogate_summary, trajectory_surrogate, write_surrogate_outputs};
 use crate::{progress, summary};
 
 /// The truck launch study (the main job): stochastic Galerkin against a Monte Carlo baseline.
@@ -182,6 +182,7 @@ pub fn run(args: LaunchArgs) -> anyhow::Result<()> {
     summary["overrides"] = serde_json::to_value(&model.overrides)?;
     summary["gpc"] = serde_json::to_value(&gpc)?;
     summary["at_t_end"] = serde_json::Value::Object(at_end);
+    summary["surrogate"] = surrogate_summary(request.as_ref());
     if let Some(mc) = &mc {
         summary["mc"] = serde_json::to_value(mc)?;
         summary["speedup_wall"] = json!(mc.cost.total_seconds() / gpc.cost.total_seconds());

@@ -202,6 +202,12 @@ pub fn write_surrogate_outputs(
     Ok(files)
 }
 
+/// The summary's `surrogate` entry: the file, and the request behind the bands (samples,
+/// seed, quantiles, conditions) so that they can be reproduced.
+pub fn surrogate_summary(request: Option<&StatsRequest>) -> serde_json::Value {
+    serde_json::json!({ "file": PCE_FILE, "bands": request })
+}
+
 /// The trajectory surrogate's file name in the output directory.
 pub const PCE_FILE: &str = "pce.json";
 
@@ -456,6 +462,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let mut summary = summary::problem(system, Some(&args.model));
     summary["solution"] = serde_json::to_value(&solution)?;
     summary["at_t_end"] = summary::at_t_end(system, stats);
+    if solution.pce.is_some() {
+        summary["surrogate"] = surrogate_summary(request.as_ref());
+    }
     summary["error_exceeds_tolerance"] = serde_json::json!(
         solution
             .error_estimate
