@@ -644,14 +644,20 @@ impl Surrogate {
     }
 
     /// Every output at N points of the standard variables ξ (N × d, unchecked): N × K values.
+    /// Works through fixed chunks of points, so memory stays O(chunk × M) beyond the result.
     pub fn evaluate_standard(&self, xi: &[f64]) -> Vec<f64> {
-        let phi = basis_matrix(&self.pce, xi);
-        apply(
-            &phi,
-            self.pce.basis().len(),
-            self.pce.all_coefficients(),
-            self.pce.outputs(),
-        )
+        let d = self.inputs.len();
+        let k = self.pce.outputs();
+        let m = self.pce.basis().len();
+        let n = xi.len() / d;
+        let mut y = vec![0.0; n * k];
+        y.par_chunks_mut(EVAL_CHUNK * k)
+            .zip(xi.par_chunks(EVAL_CHUNK * d))
+            .for_each(|(ys, points)| {
+                let phi = basis_matrix(&self.pce, points);
+                ys.copy_from_slice(&apply(&phi, m, self.pce.all_coefficients(), k));
+            });
+        y
     }
 
     /// N i.i.d. draws of the inputs (N × d physical), from one Xoshiro256++ stream seeded with
