@@ -160,6 +160,7 @@
 #![warn(missing_docs)]
 
 pub mod expr;
+pub mod inputs;
 
 mod compile;
 mod error;
@@ -170,6 +171,7 @@ pub use compile::{MAX_DEGREE, MAX_TERMS, MAX_TOTAL_PAIRS, MAX_UNCERTAIN_EXPONENT
 pub use error::{
     Context, ExpressionProblem, Location, ModelError, ModelErrorKind, NameRole, Table,
 };
+pub use inputs::{InputSet, load_inputs, parse_inputs};
 pub use overrides::{AppliedOverride, OverrideKind, Overrides, TIME_OVERRIDES};
 
 use gpcsim::integrate::SolverSettings;
