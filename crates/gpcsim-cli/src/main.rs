@@ -1,6 +1,7 @@
 //! `gpcsim`: the command-line tool. Argument parsing and I/O only; the numerics live in the
 //! `gpcsim` library.
 
+mod blackbox;
 mod commands;
 mod output;
 mod outputs;
