@@ -37,6 +37,7 @@
 use crate::error::{Location, ModelError, ModelErrorKind, Table};
 use crate::model::{line_column, type_name};
 use gpcsim::distribution::Distribution;
+use gpcsim::surrogate::NamedInput;
 use std::path::Path;
 use toml::{Table as TomlTable, Value};
 
@@ -79,6 +80,15 @@ impl InputSet {
     /// The index of the input called `name`.
     pub fn position(&self, name: &str) -> Option<usize> {
         self.names.iter().position(|n| n == name)
+    }
+
+    /// The inputs with their names, as a [`Surrogate`](gpcsim::surrogate::Surrogate) keeps them.
+    pub fn named(&self) -> Vec<NamedInput> {
+        self.names
+            .iter()
+            .zip(&self.distributions)
+            .map(|(name, d)| NamedInput::new(name.clone(), *d))
+            .collect()
     }
 }
 

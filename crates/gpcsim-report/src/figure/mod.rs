@@ -87,9 +87,11 @@
 //! # let _ = written; Ok(()) }
 //! ```
 
+pub mod density;
 mod legend;
 mod prepare;
 mod render;
+pub mod sobol;
 mod text;
 mod ticks;
 

@@ -1,0 +1,173 @@
+//! `gpcsim sample`: a design over the inputs of an inputs file, as CSV.
+
+use anyhow::{Context as _, bail};
+use clap::{Args, ValueEnum};
+use gpcsim::design::{self, Design, DesignKind, DesignSize};
+use gpcsim_model::inputs::InputSet;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+/// The name of the quadrature weight column.
+pub const WEIGHT_COLUMN: &str = "weight";
+
+/// Points of a design over the inputs of INPUTS (an inputs file, or a model file's inputs), as
+/// CSV: a header of input names (plus `weight` for gauss and smolyak), then one row per point,
+/// each value in shortest round-trip form.
+#[derive(Debug, Args)]
+pub struct SampleArgs {
+    /// Inputs file ([[input]] tables and optional [constants]) or model file.
+    pub inputs: PathBuf,
+    #[command(flatten)]
+    pub design: DesignArgs,
+    /// Write the CSV here (atomically) instead of stdout.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// How the design is chosen.
+#[derive(Debug, Clone, Args)]
+pub struct DesignArgs {
+    /// random: i.i.d. draws; lhs: Latin hypercube; sobol: scrambled Sobol' points; gauss: tensor
+    /// Gauss rule (weighted); smolyak: sparse grid (weighted).
+    #[arg(long, value_enum, default_value = "sobol")]
+    pub design: DesignName,
+    /// Number of points (random, lhs, sobol).
+    #[arg(long, value_parser = crate::output::usize_at_least::<1>)]
+    pub samples: Option<usize>,
+    /// Gauss points per input (gauss: points^inputs in all).
+    #[arg(long, value_parser = crate::output::usize_at_least::<1>)]
+    pub points: Option<usize>,
+    /// Smolyak level (smolyak).
+    #[arg(long, value_parser = crate::output::usize_at_least::<0>)]
+    pub level: Option<usize>,
+    /// Seed of random, lhs (the draws) and sobol (the scramble); the same seed gives the same
+    /// design.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+/// The design kinds by their command-line names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DesignName {
+    Random,
+    Lhs,
+    Sobol,
+    Gauss,
+    Smolyak,
+}
+
+impl DesignName {
+    /// The library's kind.
+    pub fn kind(self) -> DesignKind {
+        match self {
+            DesignName::Random => DesignKind::Random,
+            DesignName::Lhs => DesignKind::LatinHypercube,
+            DesignName::Sobol => DesignKind::Sobol,
+            DesignName::Gauss => DesignKind::Gauss,
+            DesignName::Smolyak => DesignKind::Smolyak,
+        }
+    }
+}
+
+impl DesignArgs {
+    /// The size given, the one option the design takes.
+    pub fn size(&self) -> anyhow::Result<DesignSize> {
+        let kind = self.design.kind();
+        let (wanted, option) = match kind {
+            DesignKind::Random | DesignKind::LatinHypercube | DesignKind::Sobol => {
+                (self.samples.map(DesignSize::Samples), "--samples N")
+            }
+            DesignKind::Gauss => (self.points.map(DesignSize::PointsPerInput), "--points N"),
+            DesignKind::Smolyak => (self.level.map(DesignSize::Level), "--level L"),
+        };
+        let given: Vec<&str> = [
+            ("--samples", self.samples.is_some()),
+            ("--points", self.points.is_some()),
+            ("--level", self.level.is_some()),
+        ]
+        .iter()
+        .filter(|(_, on)| *on)
+        .map(|(name, _)| *name)
+        .collect();
+        match wanted {
+            Some(size) if given.len() == 1 => Ok(size),
+            _ if given.is_empty() => bail!("--design {kind} needs {option}"),
+            _ => bail!(
+                "--design {kind} takes {option} only, got {}",
+                given.join(" and ")
+            ),
+        }
+    }
+
+    /// The design over `inputs`.
+    pub fn generate(&self, inputs: &InputSet) -> anyhow::Result<Design> {
+        let kind = self.design.kind();
+        let size = self.size()?;
+        if kind.is_quadrature() && inputs.position(WEIGHT_COLUMN).is_some() {
+            bail!(
+                "an input is named \"{WEIGHT_COLUMN}\", the name of a {kind} design's weight column: rename it"
+            );
+        }
+        Ok(design::generate(
+            &inputs.distributions,
+            kind,
+            size,
+            self.seed,
+        )?)
+    }
+
+    /// The settings in words, for messages and summaries.
+    pub fn describe(&self) -> String {
+        match self.size() {
+            Ok(size) if self.design.kind().is_quadrature() => {
+                format!("{} design, {size}", self.design.kind())
+            }
+            Ok(size) => format!("{} design, {size}, seed {}", self.design.kind(), self.seed),
+            Err(_) => format!("{} design", self.design.kind()),
+        }
+    }
+}
+
+/// The design as CSV: input names (and `weight`), then the points in round-trip form.
+pub fn design_csv(names: &[String], design: &Design) -> String {
+    let d = design.dims();
+    let mut text = String::with_capacity(24 * design.len() * (d + 1));
+    text.push_str(&names.join(","));
+    if design.weights().is_some() {
+        text.push(',');
+        text.push_str(WEIGHT_COLUMN);
+    }
+    text.push('\n');
+    for i in 0..design.len() {
+        for (j, v) in design.point(i).iter().enumerate() {
+            if j > 0 {
+                text.push(',');
+            }
+            let _ = write!(text, "{v:?}");
+        }
+        if let Some(w) = design.weights() {
+            let _ = write!(text, ",{:?}", w[i]);
+        }
+        text.push('\n');
+    }
+    text
+}
+
+pub fn run(args: SampleArgs) -> anyhow::Result<()> {
+    let inputs = gpcsim_model::load_inputs(&args.inputs)?;
+    let design = args.design.generate(&inputs)?;
+    let text = design_csv(&inputs.names, &design);
+    match &args.out {
+        Some(path) => gpcsim_report::atomic::write_atomic(path, text.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?,
+        None => {
+            use std::io::Write as _;
+            let mut out = std::io::stdout().lock();
+            match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+                Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {}
+                other => other?,
+            }
+        }
+    }
+    Ok(())
+}
