@@ -34,6 +34,11 @@ enum Command {
     Basis(commands::basis::BasisArgs),
     Tensor(commands::tensor::TensorArgs),
     Bench(commands::bench::BenchArgs),
+    Sample(commands::sample::SampleArgs),
+    Uq(commands::uq::UqArgs),
+    Fit(commands::fit::FitArgs),
+    Eval(commands::eval::EvalArgs),
+    Stats(commands::stats::StatsArgs),
 }
 
 fn main() -> ExitCode {
@@ -67,6 +72,11 @@ fn main() -> ExitCode {
         Command::Quad(args) => commands::quad::run(args),
         Command::Basis(args) => commands::basis::run(args),
         Command::Tensor(args) => commands::tensor::run(args),
+        Command::Sample(args) => commands::sample::run(args),
+        Command::Uq(args) => commands::uq::run(args),
+        Command::Fit(args) => commands::fit::run(args),
+        Command::Eval(args) => commands::eval::run(args),
+        Command::Stats(args) => commands::stats::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,204 @@
+//! `gpcsim uq`: uncertainty quantification of a black-box model, an external command run on
+//! the rows of a design (see [`crate::blackbox`] for the protocol).
+
+use super::fit::{FitData, RegressionArgs, fit_and_report};
+use super::sample::{DesignArgs, design_csv};
+use super::stats::{DEFAULT_SAMPLES, StatsOptions};
+use crate::blackbox::journal::{EVALUATIONS_FILE, Journal};
+use crate::blackbox::{BlackBox, Completed, run_batches};
+use anyhow::{Context as _, bail};
+use clap::Args;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// The design file written into the output directory before any run.
+pub const DESIGN_FILE: &str = "design.csv";
+
+/// Largest default batch: enough rows to make the per-batch cost negligible, few enough that
+/// an interrupted run loses little.
+const DEFAULT_MAX_BATCH: usize = 100;
+
+/// Runs a black-box command on the rows of a design, fits a surrogate and reports statistics.
+///
+/// The command is run by `sh -c` on batches of design rows: it reads CSV on stdin (a header of
+/// the input names, then one row per point, values in shortest round-trip form) and writes CSV
+/// on stdout (a header of output names, then one row per input row, in order). NaN outputs
+/// mark failed runs: they are reported and left out of the fit. DIR gets design.csv first,
+/// then evaluations.csv (row, inputs, outputs) appended after every batch; rerunning the same
+/// command on the same DIR resumes, running only the missing rows. Then surrogate.json,
+/// fit.json, stats.json, stats.csv and the Sobol' and PDF figures.
+#[derive(Debug, Args)]
+pub struct UqArgs {
+    /// Inputs file ([[input]] tables and optional [constants]) or model file.
+    pub inputs: PathBuf,
+    /// The model's command line, run by `sh -c` (quote it as one argument).
+    #[arg(long)]
+    pub command: String,
+    #[command(flatten)]
+    pub design: DesignArgs,
+    #[command(flatten)]
+    pub regression: RegressionArgs,
+    /// Processes run at a time.
+    #[arg(long, default_value_t = 1, value_parser = crate::output::usize_at_least::<1>)]
+    pub jobs: usize,
+    /// Rows per run of the command (default: the rows shared out over the jobs, at most 100).
+    #[arg(long, value_parser = crate::output::usize_at_least::<1>)]
+    pub batch: Option<usize>,
+    /// Seconds a run may take before it is killed (and retried once).
+    #[arg(long)]
+    pub timeout: Option<f64>,
+    #[command(flatten)]
+    pub stats: StatsOptions,
+    /// Surrogate samples for the quantiles, probabilities and density.
+    #[arg(long, default_value_t = DEFAULT_SAMPLES,
+          value_parser = crate::output::usize_at_least::<{ gpcsim::surrogate::stats::MIN_SAMPLES as u64 }>)]
+    pub stats_samples: usize,
+    /// Output directory (default gpcsim-out/<inputs file stem>-uq).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print, on stderr, the time spent per batch beyond the command's own run time.
+    #[arg(long)]
+    pub timing: bool,
+}
+
+/// Per-batch times, for `--timing`.
+#[derive(Default)]
+struct Timing {
+    batches: usize,
+    overhead: Duration,
+    worst: Duration,
+    run: Duration,
+    retried: usize,
+}
+
+pub fn run(args: UqArgs) -> anyhow::Result<()> {
+    let inputs = gpcsim_model::load_inputs(&args.inputs)?;
+    let settings = args.regression.settings()?;
+    let timeout = match args.timeout {
+        None => None,
+        Some(t) if t.is_finite() && t > 0.0 && t < 1e9 => Some(Duration::from_secs_f64(t)),
+        Some(t) => bail!("--timeout must be a positive number of seconds, got {t}"),
+    };
+    let design = args.design.generate(&inputs)?;
+    let n = design.len();
+    let dir = args.out.clone().unwrap_or_else(|| {
+        let stem = args
+            .inputs
+            .file_stem()
+            .map_or("inputs".into(), |s| s.to_string_lossy().into_owned());
+        PathBuf::from("gpcsim-out").join(format!("{stem}-uq"))
+    });
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+
+    // The design first: a rerun resumes only on the same design.
+    let text = design_csv(&inputs.names, &design);
+    let design_path = dir.join(DESIGN_FILE);
+    match std::fs::read_to_string(&design_path) {
+        Ok(old) if old != text => bail!(
+            "{} holds another design than {} over these inputs: a rerun resumes only with the same \
+             inputs, design, size and seed (use another --out, or delete the directory to start over)",
+            design_path.display(),
+            args.design.describe()
+        ),
+        Ok(_) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            gpcsim_report::atomic::write_atomic(&design_path, text.as_bytes())?;
+        }
+        Err(e) => return Err(e).with_context(|| format!("reading {}", design_path.display())),
+    }
+    let mut journal = Journal::open(&dir.join(EVALUATIONS_FILE), &inputs.names, design.points())?;
+    let pending = journal.pending();
+    if journal.completed() > 0 {
+        eprintln!(
+            "resuming: {} of {n} rows already in {}, running the other {}",
+            journal.completed(),
+            dir.join(EVALUATIONS_FILE).display(),
+            pending.len()
+        );
+    }
+    let batch = args.batch.unwrap_or_else(|| {
+        pending
+            .len()
+            .div_ceil(args.jobs)
+            .clamp(1, DEFAULT_MAX_BATCH)
+    });
+    let batches: Vec<Vec<usize>> = pending.chunks(batch).map(<[usize]>::to_vec).collect();
+    let black_box = BlackBox {
+        command: args.command.clone(),
+        inputs: inputs.names.clone(),
+        timeout,
+    };
+    let progress = crate::progress::bar(n as u64, "model runs");
+    progress.set(journal.completed() as u64);
+    let mut timing = Timing::default();
+    let names = journal.outputs().map(<[String]>::to_vec);
+    let points = design.points();
+    let result = run_batches(
+        &black_box,
+        points,
+        &batches,
+        args.jobs,
+        names,
+        |done: Completed| {
+            let start = Instant::now();
+            journal.record(&done, points)?;
+            progress.set(journal.completed() as u64);
+            let overhead = done.overhead + start.elapsed();
+            timing.batches += 1;
+            timing.overhead += overhead;
+            timing.worst = timing.worst.max(overhead);
+            timing.run += done.run_time;
+            timing.retried += usize::from(done.attempts > 1);
+            Ok(())
+        },
+    );
+    progress.finish();
+    if args.timing && timing.batches > 0 {
+        let ms = |d: Duration| d.as_secs_f64() * 1e3;
+        eprintln!(
+            "timing: {} batches; beyond the command's own run time (mean {:.2} ms) each took mean {:.3} ms, max {:.3} ms",
+            timing.batches,
+            ms(timing.run) / timing.batches as f64,
+            ms(timing.overhead) / timing.batches as f64,
+            ms(timing.worst)
+        );
+    }
+    if timing.retried > 0 {
+        eprintln!(
+            "note: {} batches failed once and succeeded when run again",
+            timing.retried
+        );
+    }
+    if let Err(e) = result {
+        return Err(e.context(format!(
+            "{} of {n} rows evaluated, kept in {}; rerun the same command to run the rest",
+            journal.completed(),
+            dir.join(EVALUATIONS_FILE).display()
+        )));
+    }
+    let (Some(outputs), Some(y)) = (journal.outputs().map(<[String]>::to_vec), journal.values())
+    else {
+        bail!("no rows were evaluated");
+    };
+    let label = |i: usize| i;
+    let written = fit_and_report(
+        &FitData {
+            inputs: &inputs,
+            x: points,
+            y: &y,
+            outputs: &outputs,
+            weights: design.weights(),
+            row_label: &label,
+            rows_are: "design rows",
+        },
+        &settings,
+        &args.stats.request(args.stats_samples, args.design.seed),
+        &dir,
+    )?;
+    crate::output::outln!(
+        "wrote {} files to {} (and {DESIGN_FILE}, {EVALUATIONS_FILE})",
+        written.len(),
+        dir.display()
+    );
+    Ok(())
+}
