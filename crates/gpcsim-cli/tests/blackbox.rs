@@ -54,8 +54,8 @@ fn assert_failed(o: &Output, parts: &[&str]) {
     let err = stderr(o);
     let last = err
         .lines()
-        .filter(|l| !l.trim().is_empty())
-        .last()
+        .rev()
+        .find(|l| !l.trim().is_empty())
         .unwrap_or("");
     assert!(last.starts_with("error: "), "{err}");
     for part in parts {
@@ -375,6 +375,6 @@ fn the_overhead_per_batch_is_measured() {
         .and_then(|s| s.parse().ok())
         .unwrap_or_else(|| panic!("{line}"));
     // Not a timing target (CI machines vary): a sanity bound far above the 5 ms target.
-    assert!(mean >= 0.0 && mean < 1000.0, "{line}");
+    assert!((0.0..1000.0).contains(&mean), "{line}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -31,7 +31,7 @@ pub const FIT_FILE: &str = "fit.json";
 /// required by --method projection and used as least-squares weights by ols and lars.
 #[derive(Debug, Args)]
 pub struct FitArgs {
-    /// Inputs file ([[input]] tables and optional [constants]) or model file.
+    /// Inputs file (`[[input]]` tables, optional `[constants]`) or model file.
     pub inputs: PathBuf,
     /// CSV of runs: a header naming the inputs and the outputs, one row per run.
     #[arg(long)]
@@ -50,7 +50,7 @@ pub struct FitArgs {
     /// Seed of the surrogate samples.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Output directory (default gpcsim-out/<data file stem>-fit).
+    /// Output directory (default gpcsim-out/STEM-fit, STEM the data file name without extension).
     #[arg(long)]
     pub out: Option<PathBuf>,
 }

@@ -15,7 +15,7 @@ pub const WEIGHT_COLUMN: &str = "weight";
 /// each value in shortest round-trip form.
 #[derive(Debug, Args)]
 pub struct SampleArgs {
-    /// Inputs file ([[input]] tables and optional [constants]) or model file.
+    /// Inputs file (`[[input]]` tables, optional `[constants]`) or model file.
     pub inputs: PathBuf,
     #[command(flatten)]
     pub design: DesignArgs,

@@ -29,7 +29,7 @@ const DEFAULT_MAX_BATCH: usize = 100;
 /// fit.json, stats.json, stats.csv and the Sobol' and PDF figures.
 #[derive(Debug, Args)]
 pub struct UqArgs {
-    /// Inputs file ([[input]] tables and optional [constants]) or model file.
+    /// Inputs file (`[[input]]` tables, optional `[constants]`) or model file.
     pub inputs: PathBuf,
     /// The model's command line, run by `sh -c` (quote it as one argument).
     #[arg(long)]
@@ -53,7 +53,7 @@ pub struct UqArgs {
     #[arg(long, default_value_t = DEFAULT_SAMPLES,
           value_parser = crate::output::usize_at_least::<{ gpcsim::surrogate::stats::MIN_SAMPLES as u64 }>)]
     pub stats_samples: usize,
-    /// Output directory (default gpcsim-out/<inputs file stem>-uq).
+    /// Output directory (default gpcsim-out/STEM-uq, STEM the inputs file name without extension).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Print, on stderr, the time spent per batch beyond the command's own run time.

@@ -131,7 +131,7 @@ mod tests {
     #[test]
     fn numbers_are_short() {
         assert_eq!(short(0.5), "0.5");
-        assert_eq!(short(3.14159), "3.1416");
+        assert_eq!(short(2.71234), "2.7123");
         assert_eq!(short(1.5e-7), "1.500e-7");
         assert_eq!(short(0.0), "0");
     }
