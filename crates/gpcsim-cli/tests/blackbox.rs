@@ -354,6 +354,37 @@ fn a_killed_run_resumes_without_rerunning_completed_rows() {
 }
 
 #[test]
+fn an_unfittable_design_is_refused_before_the_model_runs() {
+    let (dir, inputs) = setup("unfittable");
+    let log = dir.join("runs.log");
+    let command = format!("sh tests/blackbox/logged.sh '{}' 0", log.display());
+    let out = dir.join("out").display().to_string();
+    let uq = |method: &str, degree: &str| {
+        gpcsim(&[
+            "uq",
+            &inputs,
+            "--command",
+            &command,
+            "--samples",
+            "20",
+            "--method",
+            method,
+            "--degree",
+            degree,
+            "--out",
+            &out,
+        ])
+    };
+    // 20 points, 28 terms of degree 6 in 2 inputs.
+    let o = uq("ols", "6");
+    assert_failed(&o, &["20 points cannot determine 28 terms"]);
+    let o = uq("projection", "2");
+    assert_failed(&o, &["projection needs a quadrature design", "sobol"]);
+    assert!(!log.exists(), "the model ran");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn the_overhead_per_batch_is_measured() {
     let (dir, inputs) = setup("timing");
     let o = uq(

@@ -432,6 +432,35 @@ fn stats_of_a_linear_surrogate_of_a_normal_match_the_exact_distribution() {
         assert!((v[2] - (x1 + 2.0 * x2)).abs() < 1e-12, "{line}");
         assert!((v[3] - x1 * x2).abs() < 1e-12, "{line}");
     }
+    // Bad requests are one-line errors naming what is wrong.
+    assert_refused(
+        &gpcsim(&[
+            "stats", &surrogate, "--exceed", "w > 1", "--out", &stats_dir,
+        ]),
+        &["unknown output", "w"],
+    );
+    assert_refused(
+        &gpcsim(&[
+            "stats",
+            &surrogate,
+            "--quantiles",
+            "0.5,1.5",
+            "--out",
+            &stats_dir,
+        ]),
+        &["1.5"],
+    );
+    assert_refused(&gpcsim(&["stats", &surrogate, "--exceed", "y 3"]), &["y 3"]);
+    std::fs::write(&points, "x1\n0.5\n").unwrap();
+    assert_refused(
+        &gpcsim(&["eval", &surrogate, "--at", &points.display().to_string()]),
+        &["points.csv", "no column \"x2\""],
+    );
+    std::fs::write(&points, "x1,x2\n0.5,1\n0.5,inf\n").unwrap();
+    assert_refused(
+        &gpcsim(&["eval", &surrogate, "--at", &points.display().to_string()]),
+        &["points.csv line 3", "x2"],
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

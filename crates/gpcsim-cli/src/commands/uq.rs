@@ -8,6 +8,9 @@ use crate::blackbox::journal::{EVALUATIONS_FILE, Journal};
 use crate::blackbox::{BlackBox, Completed, run_batches};
 use anyhow::{Context as _, bail};
 use clap::Args;
+use gpcsim::basis::{Basis, Truncation};
+use gpcsim::design::Design;
+use gpcsim::regression::{RegressionDegree, RegressionError, RegressionMethod, RegressionSettings};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -61,6 +64,41 @@ pub struct UqArgs {
     pub timing: bool,
 }
 
+/// Refuses, before any run of the model, a fit that the design cannot give: projection without
+/// quadrature weights, least squares of a fixed degree with fewer points than terms.
+fn refuse_unfittable(
+    settings: &RegressionSettings,
+    design: &Design,
+    dims: usize,
+) -> anyhow::Result<()> {
+    if settings.method == RegressionMethod::Projection && design.weights().is_none() {
+        bail!(
+            "--method projection needs a quadrature design (--design gauss or smolyak), got {}",
+            design.kind()
+        );
+    }
+    if let (RegressionMethod::Ols, RegressionDegree::Fixed(p)) = (settings.method, settings.degree)
+    {
+        let terms = Basis::with_limit(
+            dims,
+            p,
+            Truncation::Hyperbolic { q: settings.q },
+            Basis::DEFAULT_LIMIT,
+        )
+        .map(|b| b.len());
+        if let Ok(terms) = terms
+            && terms > design.len()
+        {
+            return Err(RegressionError::UnderDetermined {
+                samples: design.len(),
+                terms,
+            }
+            .into());
+        }
+    }
+    Ok(())
+}
+
 /// Per-batch times, for `--timing`.
 #[derive(Default)]
 struct Timing {
@@ -81,6 +119,7 @@ pub fn run(args: UqArgs) -> anyhow::Result<()> {
     };
     let design = args.design.generate(&inputs)?;
     let n = design.len();
+    refuse_unfittable(&settings, &design, inputs.len())?;
     let dir = args.out.clone().unwrap_or_else(|| {
         let stem = args
             .inputs
