@@ -4,7 +4,7 @@
 use super::fit::{FitData, RegressionArgs, fit_and_report};
 use super::sample::{DesignArgs, design_csv};
 use super::stats::{DEFAULT_SAMPLES, StatsOptions};
-use crate::blackbox::journal::{EVALUATIONS_FILE, Journal};
+use crate::blackbox::journal::{EVALUATIONS_FILE, Journal, ROW_COLUMN};
 use crate::blackbox::{BlackBox, Completed, run_batches};
 use anyhow::{Context as _, bail};
 use clap::Args;
@@ -117,6 +117,11 @@ pub fn run(args: UqArgs) -> anyhow::Result<()> {
         Some(t) if t.is_finite() && t > 0.0 && t < 1e9 => Some(Duration::from_secs_f64(t)),
         Some(t) => bail!("--timeout must be a positive number of seconds, got {t}"),
     };
+    if inputs.position(ROW_COLUMN).is_some() {
+        bail!(
+            "an input is named \"{ROW_COLUMN}\", the name of the row column of {EVALUATIONS_FILE}: rename it"
+        );
+    }
     let design = args.design.generate(&inputs)?;
     let n = design.len();
     refuse_unfittable(&settings, &design, inputs.len())?;
