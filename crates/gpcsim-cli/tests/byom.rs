@@ -513,6 +513,17 @@ fn sample_writes_reproducible_designs_with_weights_for_quadrature() {
         .sum();
     assert_eq!(text.lines().count(), 28);
     assert!((weights - 1.0).abs() < 1e-14);
+    // Smolyak: weights (some negative) summing to 1, fewer nodes than the tensor rule.
+    let g = gpcsim(&["sample", &inputs, "--design", "smolyak", "--level", "3"]);
+    assert!(g.status.success(), "{}", stderr(&g));
+    let text = stdout(&g);
+    assert_eq!(text.lines().next().unwrap(), "x1,x2,x3,weight");
+    let weights: Vec<f64> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.rsplit(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert!((weights.iter().sum::<f64>() - 1.0).abs() < 1e-12);
     // LHS: one point in each of the n equiprobable strata of every input.
     let n = 10;
     let l = gpcsim(&[
