@@ -245,6 +245,7 @@ fn lars_per_output_selection_and_union_basis() {
         for (t, &v) in truth.iter().enumerate() {
             let at = pce.basis().index_of(basis.multi_index(t));
             let got = at.map_or(0.0, |i| pce.coefficients(o)[i]);
+            // Exact recovery, to the rounding of a least-squares fit with κ₂ of order 10.
             assert!((got - v).abs() < 1e-9, "output {o} term {t}: {got} vs {v}");
         }
     }
@@ -373,8 +374,10 @@ fn sobol_g_function_first_order_indices() {
     assert!(err < G_FUNCTION_TOLERANCE, "{err}");
 }
 
-/// The g-function's first-order indices to this: the L² error of a degree-p polynomial
-/// approximation of |4x − 2| decays like p^(−3/2), a few 10⁻³ of the variance at p ≈ 10.
+/// The g-function's first-order indices to this: the orthonormal Legendre coefficients of
+/// |4x − 2| decay like k⁻², so a degree-p expansion misses a fraction ≈ p⁻³ of each factor's
+/// variance (1.0e-3 at p = 12 by quadrature), and 512 points add selection and aliasing error of
+/// the same order; measured 3.5e-3, the bound leaves a factor 6.
 const G_FUNCTION_TOLERANCE: f64 = 2e-2;
 
 /// Degree auto records what it tried, from 1, and keeps the degree of the smallest score.
@@ -627,6 +630,42 @@ fn oversized_design_matrix_is_refused() {
             samples: 4000,
             terms: 12870,
             limit: regression::MAX_DESIGN_ENTRIES
+        }
+    );
+}
+
+/// OLS with degree auto stops before the candidate basis outgrows the points, and refuses
+/// points too few for degree 1.
+#[test]
+fn ols_degree_auto_stays_determined() {
+    let inputs = uniforms(3, -PI, PI);
+    let x = sobol_uniform(200, 3, -PI, PI, 8);
+    let y: Vec<f64> = x.chunks(3).map(ishigami).collect();
+    let s = settings(RegressionMethod::Ols, RegressionDegree::Auto { max: 12 });
+    let fit = regression::fit(&inputs, &x, &y, 1, None, &s).unwrap();
+    // M(8) = 165 ≤ 200 < M(9) = 220.
+    assert!(
+        fit.degrees_tried.iter().all(|&(p, _)| p <= 8),
+        "{:?}",
+        fit.degrees_tried
+    );
+    assert!(fit.pce.basis().len() <= 200);
+    // Without sparsity 200 points afford degree 6 (84 terms; the corrected LOO error jumps from
+    // 0.28 to 2.9 at degree 7), whose truncation leaves index errors of a few 1e-2 (measured
+    // 3.4e-2): LARS reaches 1e-5 on the same budget.
+    let best = fit
+        .degrees_tried
+        .iter()
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap();
+    assert_eq!(best.0, fit.degree);
+    assert!(max_sobol_error(&fit, &ishigami_indices()) < 5e-2);
+    let err = regression::fit(&inputs, &x[..9], &y[..3], 1, None, &s).unwrap_err();
+    assert_eq!(
+        err,
+        RegressionError::UnderDetermined {
+            samples: 3,
+            terms: 4
         }
     );
 }
