@@ -62,7 +62,7 @@ pub struct RunArgs {
     /// Monte Carlo with scrambled Sobol' points instead of pseudo-random ones.
     #[arg(long)]
     pub qmc: bool,
-    /// Output directory (default gpcsim-out/<model name>).
+    /// Output directory (default `gpcsim-out/<model name>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
     #[command(flatten)]
@@ -200,6 +200,12 @@ pub fn write_surrogate_outputs(
         files.extend(bands::write_bands(dir, results, &bands)?);
     }
     Ok(files)
+}
+
+/// The summary's `surrogate` entry: the file, and the request behind the bands (samples,
+/// seed, quantiles, conditions) so that they can be reproduced.
+pub fn surrogate_summary(request: Option<&StatsRequest>) -> serde_json::Value {
+    serde_json::json!({ "file": PCE_FILE, "bands": request })
 }
 
 /// The trajectory surrogate's file name in the output directory.
@@ -456,6 +462,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let mut summary = summary::problem(system, Some(&args.model));
     summary["solution"] = serde_json::to_value(&solution)?;
     summary["at_t_end"] = summary::at_t_end(system, stats);
+    if solution.pce.is_some() {
+        summary["surrogate"] = surrogate_summary(request.as_ref());
+    }
     summary["error_exceeds_tolerance"] = serde_json::json!(
         solution
             .error_estimate
