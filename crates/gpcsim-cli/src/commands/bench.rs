@@ -1,4 +1,8 @@
-//! `gpcsim bench`: the speed targets, measured (best of several runs), as a table.
+//! `gpcsim bench`: the speed targets, measured (best of several runs), as a table; with
+//! `--scaling`, the scaling study ([`scaling`]).
+
+mod peak;
+pub mod scaling;
 
 use clap::Args;
 use gpcsim::basis::Basis;
@@ -26,6 +30,15 @@ pub struct BenchArgs {
     /// roofline figures as JSON to FILE, for scripts.
     #[arg(long, value_name = "FILE")]
     pub json: Option<std::path::PathBuf>,
+    /// Run the scaling study instead (about a minute): online Galerkin cost per step against
+    /// the basis size M and the nonzeros read (n = 4, p = 1..8; p = 3, n = 2..12),
+    /// collocation and Monte Carlo time against nodes and samples, peak memory of every case;
+    /// writes scaling.csv, scaling.json and a log-log figure.
+    #[arg(long, conflicts_with_all = ["repeat", "mc", "json"])]
+    pub scaling: bool,
+    /// Output directory of --scaling (default gpcsim-out/bench-scaling).
+    #[arg(long, requires = "scaling")]
+    pub out: Option<std::path::PathBuf>,
 }
 
 /// One row of the table, as written by `--json`.
@@ -142,6 +155,9 @@ fn best<T>(repeat: usize, mut f: impl FnMut() -> T) -> (f64, T) {
 }
 
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
+    if args.scaling {
+        return run_scaling(args.out.as_deref());
+    }
     if args.repeat > MAX_REPEAT {
         anyhow::bail!("--repeat must be at most {MAX_REPEAT}, got {}", args.repeat);
     }
@@ -291,5 +307,77 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         std::fs::write(path, serde_json::to_string_pretty(&json)? + "\n")
             .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
     }
+    Ok(())
+}
+
+/// `bench --scaling`: every case, a table, and the files in `out`.
+fn run_scaling(out: Option<&std::path::Path>) -> anyhow::Result<()> {
+    let out = out.map_or_else(|| "gpcsim-out/bench-scaling".into(), |p| p.to_path_buf());
+    let out_dir = crate::outputs::claim_with_summary(&out, "scaling.json")?;
+    let status = crate::progress::Status::new();
+    let (cases, exponents) = scaling::run_study(&mut |c| {
+        status.say(
+            "scaling",
+            &format!(
+                "{} {} n = {} p = {} N = {}",
+                c.method, c.sweep, c.inputs, c.degree, c.samples
+            ),
+        )
+    })?;
+    let summary = serde_json::json!({
+        "threads": rayon::current_num_threads(),
+        "exponents": exponents,
+        "cases": cases,
+    });
+    let files = scaling::write(out_dir.path(), &cases, &exponents, &summary)?;
+    let written = out_dir.commit(&files)?;
+    let rows: Vec<Vec<String>> = cases
+        .iter()
+        .map(|c| {
+            vec![
+                c.method.to_string(),
+                c.sweep.to_string(),
+                c.inputs.to_string(),
+                c.degree.to_string(),
+                c.terms.to_string(),
+                c.samples.to_string(),
+                c.nonzeros.to_string(),
+                format!("{:.3e}", c.seconds),
+                format!("{:.3e}", c.seconds_median),
+                format!("{:.2}", scaling::ns_per_nonzero(c)),
+                format!("{:.2}", c.peak_bytes as f64 / (1 << 20) as f64),
+            ]
+        })
+        .collect();
+    crate::output::out!(
+        "{}",
+        gpcsim_report::table::format_table(
+            &[
+                "method",
+                "sweep",
+                "n",
+                "p",
+                "M",
+                "N / nodes",
+                "nonzeros/rhs",
+                "best s (per step: Galerkin)",
+                "median s",
+                "ns/nonzero",
+                "peak MiB"
+            ],
+            &rows
+        )
+    );
+    crate::output::outln!(
+        "growth exponents (least squares, log-log): Galerkin s/step vs M: {:.2} (n = 4), {:.2} (p = 3); vs nonzeros: {:.2} (ideal 1); nonzeros vs M: {:.2} (n = 4), {:.2} (p = 3); Monte Carlo vs N: {:.2}; collocation vs nodes: {:.2}",
+        exponents.galerkin_n4_vs_terms,
+        exponents.galerkin_p3_vs_terms,
+        exponents.galerkin_vs_nonzeros,
+        exponents.nonzeros_n4_vs_terms,
+        exponents.nonzeros_p3_vs_terms,
+        exponents.montecarlo_vs_samples,
+        exponents.collocation_vs_nodes
+    );
+    crate::output::outln!("wrote {} files to {}", written.len(), out.display());
     Ok(())
 }

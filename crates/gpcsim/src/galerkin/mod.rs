@@ -274,6 +274,36 @@ impl Galerkin {
         }
     }
 
+    /// Tensor and multiplier entries one right-hand-side evaluation reads: the state-product
+    /// rows once per chunk of products, every chained product's entries, every multiplier's
+    /// padded rows (or its one precomputed column). The ideal cost of an evaluation is
+    /// proportional to this number.
+    ///
+    /// ```
+    /// use gpcsim::{galerkin::Galerkin, integrate::SolverSettings, test_models};
+    /// // dy/dt = −k y, k ~ U(0, 1) = (1 + ξ)/2: ⟨k Φ_γ Φ_i⟩ is tridiagonal (the three-term
+    /// // recurrence), each of the p + 1 rows padded to width 3.
+    /// let gpc = Galerkin::new(&test_models::decay_uniform(), 4, SolverSettings::default()).unwrap();
+    /// assert_eq!(gpc.nonzeros_per_rhs(), 3 * 5);
+    /// ```
+    pub fn nonzeros_per_rhs(&self) -> u64 {
+        let quadratic = self
+            .quadratic
+            .as_ref()
+            .map_or(0, |b| b.entries.nnz() as u64 * b.chunks.len() as u64);
+        let chains: u64 = self.chains.iter().map(|c| c.entries.nnz() as u64).sum();
+        let groups: u64 = self
+            .groups
+            .iter()
+            .map(|g| match (&g.one_column, &g.ell) {
+                (Some(col), _) => col.len() as u64,
+                (None, Some(ell)) => ell.index.len() as u64,
+                (None, None) => 0,
+            })
+            .sum();
+        quadratic + chains + groups
+    }
+
     /// Floating-point operations of one right-hand-side evaluation, counted by running the
     /// kernel with an operation counter.
     pub fn flops_per_rhs(&self) -> u64 {
