@@ -227,6 +227,28 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     );
     let compiled = s;
     let online_gflops = g.flops_per_step() as f64 * steps as f64 / s * 1e-9;
+    // Candidate scenarios in SIMD lanes: one lane group, the same steps.
+    let lanes = gpcsim::galerkin::Batch::LANES;
+    let mut batch = g.batch(lanes)?;
+    let (s, _) = one_core.install(|| {
+        best(args.repeat, || {
+            for k in 0..lanes {
+                batch.set(k, g.initial())?;
+            }
+            g.predict_many(0, steps, &mut batch)
+        })
+    });
+    push(
+        format!("launch gPC p = 4: {lanes} scenarios at once (predict_many), 1 core"),
+        s,
+        "faster than one at a time",
+        format!(
+            "{:.0} scenarios/s batched, {:.0} one at a time ({:.2}x)",
+            lanes as f64 / s,
+            1.0 / compiled,
+            compiled * lanes as f64 / s
+        ),
+    );
     // The hand-written oracle of the same terms (tests' support code), for comparison.
     let params = TruckParams::default();
     let mut hand = HandGalerkin::new(&params, 4)?;

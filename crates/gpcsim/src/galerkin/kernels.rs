@@ -310,7 +310,7 @@ fn unpack(w: u64) -> (usize, usize) {
 
 /// One chunk's records (see [`QuadraticBlock`]), unused lanes zero.
 #[inline(always)]
-fn fill_records(chunk: &[(usize, usize, usize)], x: &[f64], m: usize, y: &mut [f64]) {
+pub(super) fn fill_records(chunk: &[(usize, usize, usize)], x: &[f64], m: usize, y: &mut [f64]) {
     const L: usize = QuadraticBlock::LANES;
     const R: usize = QuadraticBlock::RECORD;
     let p = chunk.len();
@@ -387,7 +387,7 @@ unsafe fn fill_records_avx2(a: [&[f64]; 4], b: [&[f64]; 4], y: &mut [f64]) {
     }
 }
 
-type RowsKernel = unsafe fn(&SparseRows<u64>, &[f64], &mut [f64]);
+pub(super) type RowsKernel = unsafe fn(&SparseRows<u64>, &[f64], &mut [f64]);
 
 /// The widest kernel this CPU runs.
 fn select_kernel() -> RowsKernel {
@@ -409,7 +409,7 @@ fn select_kernel() -> RowsKernel {
 ///
 /// # Safety
 /// The entries' offsets must address 8 doubles inside `y`; `sums` holds 4 per row.
-unsafe fn rows_portable(entries: &SparseRows<u64>, y: &[f64], sums: &mut [f64]) {
+pub(super) unsafe fn rows_portable(entries: &SparseRows<u64>, y: &[f64], sums: &mut [f64]) {
     for r in 0..entries.rows.len() {
         let range = entries.range(r);
         let mut acc = [[0.0f64; 8]; 4];
@@ -440,7 +440,7 @@ unsafe fn rows_portable(entries: &SparseRows<u64>, y: &[f64], sums: &mut [f64]) 
 /// As [`rows_portable`], and the CPU must have AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn rows_avx2(entries: &SparseRows<u64>, y: &[f64], sums: &mut [f64]) {
+pub(super) unsafe fn rows_avx2(entries: &SparseRows<u64>, y: &[f64], sums: &mut [f64]) {
     use std::arch::x86_64::*;
     let yp = y.as_ptr();
     let idx = entries.index.as_ptr();
@@ -498,7 +498,7 @@ unsafe fn rows_avx2(entries: &SparseRows<u64>, y: &[f64], sums: &mut [f64]) {
 /// As [`rows_portable`], and the CPU must have AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn rows_avx512(entries: &SparseRows<u64>, y: &[f64], sums: &mut [f64]) {
+pub(super) unsafe fn rows_avx512(entries: &SparseRows<u64>, y: &[f64], sums: &mut [f64]) {
     use std::arch::x86_64::*;
     let yp = y.as_ptr();
     let idx = entries.index.as_ptr();

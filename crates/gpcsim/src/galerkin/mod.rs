@@ -42,9 +42,12 @@
 //! R. G. Ghanem, P. D. Spanos, *Stochastic Finite Elements: A Spectral Approach*, 1991;
 //! D. Xiu, *Numerical Methods for Stochastic Computations*, Princeton 2010, ch. 6.
 
+mod batch;
 mod kernels;
 mod offline;
 mod sparse;
+
+pub use batch::Batch;
 
 use crate::basis::{Basis, BasisError};
 use crate::family::Family;
@@ -96,6 +99,26 @@ pub enum GalerkinError {
         got: usize,
         /// The length needed.
         expected: usize,
+    },
+    /// A batch of no scenarios was asked for.
+    #[error("a batch needs at least one scenario")]
+    EmptyBatch,
+    /// A scenario index past the batch.
+    #[error("scenario {scenario} is past the batch of {scenarios}")]
+    ScenarioOutOfRange {
+        /// The index asked for.
+        scenario: usize,
+        /// Scenarios in the batch.
+        scenarios: usize,
+    },
+    /// A coefficient of one scenario of a batch became non-finite.
+    #[error("scenario {scenario}: {source}")]
+    ScenarioDiverged {
+        /// The lowest diverged scenario.
+        scenario: usize,
+        /// Where it diverged.
+        #[source]
+        source: Diverged,
     },
     /// The prediction would run past the grid.
     #[error("start step {start} plus horizon {horizon} is past the last step {last}")]
