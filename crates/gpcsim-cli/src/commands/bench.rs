@@ -227,26 +227,40 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     );
     let compiled = s;
     let online_gflops = g.flops_per_step() as f64 * steps as f64 / s * 1e-9;
-    // Candidate scenarios in SIMD lanes: one lane group, the same steps.
+    // Candidate scenarios in SIMD lanes: one lane group against the same scenarios one at a
+    // time, over the same steps, alternating so that both see the same machine.
     let lanes = gpcsim::galerkin::Batch::LANES;
+    let horizon = steps / lanes;
     let mut batch = g.batch(lanes)?;
-    let (s, _) = one_core.install(|| {
-        best(args.repeat, || {
+    let (mut batched, mut alone) = (f64::INFINITY, f64::INFINITY);
+    one_core.install(|| -> anyhow::Result<()> {
+        for _ in 0..args.repeat.max(3) {
+            let t = Instant::now();
+            for _ in 0..lanes {
+                let mut x = g.initial().to_vec();
+                g.predict(0, horizon, &mut x, &mut ws, None)?;
+            }
+            alone = alone.min(t.elapsed().as_secs_f64());
             for k in 0..lanes {
                 batch.set(k, g.initial())?;
             }
-            g.predict_many(0, steps, &mut batch)
-        })
-    });
+            let t = Instant::now();
+            g.predict_many(0, horizon, &mut batch)?;
+            batched = batched.min(t.elapsed().as_secs_f64());
+        }
+        Ok(())
+    })?;
     push(
-        format!("launch gPC p = 4: {lanes} scenarios at once (predict_many), 1 core"),
-        s,
+        format!(
+            "launch gPC p = 4: {lanes} scenarios x {horizon} steps at once (predict_many), 1 core"
+        ),
+        batched,
         "faster than one at a time",
         format!(
-            "{:.0} scenarios/s batched, {:.0} one at a time ({:.2}x)",
-            lanes as f64 / s,
-            1.0 / compiled,
-            compiled * lanes as f64 / s
+            "{:.0} scenario-steps/s batched, {:.0} one at a time ({:.2}x)",
+            (lanes * horizon) as f64 / batched,
+            (lanes * horizon) as f64 / alone,
+            alone / batched
         ),
     );
     // The hand-written oracle of the same terms (tests' support code), for comparison.
