@@ -30,6 +30,18 @@ use crate::integrate::Stages;
 /// Several coefficient states advanced together by [`Galerkin::predict_many`]; from
 /// [`Galerkin::batch`]. Scenario `s`'s coefficients are read with [`Batch::get`] and set with
 /// [`Batch::set`].
+///
+/// ```text
+/// storage: X[((g·S + e·M + i)·L + l)] = coefficient i of state e of scenario g·L + l,
+///          S = states × M, L = Batch::LANES scenarios per lane group.
+/// ```
+///
+/// Every lane executes, in the same order, the operations the one-scenario kernel executes for
+/// its scenario, so each lane's prediction is bit for bit the one of [`Galerkin::predict`] on
+/// the same CPU and dispatch path; each tensor entry and index is loaded once per lane group.
+/// Scenarios differ in their coefficient states only: the inputs' distributions and the
+/// model's constants are compiled into the tensors (another driver input is another
+/// [`Galerkin`]).
 #[derive(Debug, Clone)]
 pub struct Batch {
     scenarios: usize,
@@ -176,7 +188,7 @@ impl Galerkin {
 
     /// [`Galerkin::predict`] for every scenario of `batch` at once: from step `start`,
     /// `horizon` steps, in place. Each scenario ends bit for bit where [`Galerkin::predict`]
-    /// would take it on this CPU (see the [module docs](self)). Allocates nothing.
+    /// would take it on this CPU (see [`Batch`]). Allocates nothing.
     ///
     /// ```
     /// use gpcsim::{galerkin::Galerkin, integrate::SolverSettings, test_models};
@@ -347,13 +359,13 @@ impl Galerkin {
         dx.fill(0.0);
         for group in &self.groups {
             let out = &mut dx[group.equation * m * L..(group.equation + 1) * m * L];
-            let Some(_) = &group.multiplier else {
+            if group.multiplier.is_none() {
                 for member in &group.members {
                     let kappa = kappa(&member.kappa, &ws.time_values);
                     add_scaled_batch(out, member.source, kappa, x, m, &ws.products);
                 }
                 continue;
-            };
+            }
             if let Some(col) = &group.one_column {
                 let mut k0 = 0.0;
                 for member in &group.members {

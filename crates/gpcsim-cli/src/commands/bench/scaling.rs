@@ -4,7 +4,7 @@
 //! Galerkin online:  seconds per Euler step against M = C(n + p, p) and against the nonzeros
 //!                   one right-hand side reads (Galerkin::nonzeros_per_rhs), for
 //!                   n = 4, p = 1..8 and p = 3, n = 2..12;
-//! collocation:      the whole run, n = 4, p = 1..8 ((p + 1)⁴ Gauss nodes);
+//! collocation:      the whole run, n = 4, p = 1..7 ((p + 1)⁴ Gauss nodes);
 //! Monte Carlo:      the whole run against N;
 //! every case:       peak heap bytes above what was live before it (a counting allocator).
 //! ```
@@ -37,6 +37,9 @@ use std::time::Instant;
 
 /// Degrees of the n = 4 sweep.
 const DEGREES: std::ops::RangeInclusive<usize> = 1..=8;
+/// Degrees of the collocation sweep (n = 4): its cost grows as nodes × M (it projects every
+/// recorded step), so p = 8 alone would take half the study's minute.
+const COLLOCATION_DEGREES: std::ops::RangeInclusive<usize> = 1..=7;
 /// Input counts of the p = 3 sweep.
 const INPUTS: std::ops::RangeInclusive<usize> = 2..=12;
 /// Degree of the input sweep.
@@ -296,7 +299,7 @@ pub fn run_study(report: &mut dyn FnMut(&Case)) -> anyhow::Result<(Vec<Case>, Ex
     for n in INPUTS {
         push(galerkin_case("p=3", n, INPUT_SWEEP_DEGREE)?, &mut cases);
     }
-    for p in DEGREES {
+    for p in COLLOCATION_DEGREES {
         push(collocation_case(p)?, &mut cases);
     }
     for n in SAMPLES {
@@ -470,7 +473,7 @@ fn figure(cases: &[Case], e: &Exponents) -> Figure {
     ))
     .with_series(Series::line(
         format!(
-            "collocation n = 4, p = 1..8 (slope {:.2})",
+            "collocation n = 4, p = 1..7 (slope {:.2})",
             e.collocation_vs_nodes
         ),
         xc,
