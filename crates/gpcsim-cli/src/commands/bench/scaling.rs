@@ -50,7 +50,7 @@ const SAMPLES: [u64; 5] = [1_000, 3_000, 10_000, 30_000, 100_000];
 /// resolution, few enough to keep the study under a minute).
 const ONLINE_SECONDS: f64 = 0.04;
 /// Repetitions of each online measurement (best and median reported).
-const ONLINE_REPEAT: usize = 5;
+const ONLINE_REPEAT: usize = 9;
 
 /// The truck's uncertain inputs in the order the family makes them uncertain: name, mean, std.
 const TRUCK_INPUTS: [(&str, f64, f64); 4] = [
