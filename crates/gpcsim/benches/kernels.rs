@@ -1,6 +1,7 @@
 //! Benches of the online kernels (`cargo bench -p gpcsim`): the stochastic Galerkin step of the
 //! truck launch (one right-hand side, the whole online phase, the offline phase) and the Monte
-//! Carlo batch simulator, on the built-in truck and on the truck-shaped synthetic system.
+//! Carlo batch simulator, on the built-in truck and on the truck-shaped synthetic system; and
+//! eight launch scenarios at once (`Galerkin::predict_many`).
 
 use gpcsim::galerkin::Galerkin;
 use gpcsim::integrate::SolverSettings;
@@ -77,4 +78,16 @@ fn montecarlo_truck_shaped_20k(bencher: divan::Bencher) {
     let problem = Problem::new(test_models::truck_shaped(500)).expect("valid");
     let mc = MonteCarlo::new(20_000, 1).expect("valid");
     bencher.bench_local(|| mc.run(&problem, &mut |_, _| {}).expect("runs"));
+}
+
+/// Eight scenarios of the launch at once (`predict_many`), degree 4, 300 steps, one core;
+/// compare with `galerkin_online_truck_p4` per scenario-step.
+#[divan::bench(sample_count = 30)]
+fn galerkin_predict_many_truck_p4(bencher: divan::Bencher) {
+    let problem = test_models::truck();
+    let g = Galerkin::new(&problem, 4, SolverSettings::default()).expect("truck builds");
+    let mut batch = g.batch(gpcsim::galerkin::Batch::LANES).expect("scenarios");
+    bencher.bench_local(|| {
+        g.predict_many(0, 300, &mut batch).expect("no divergence");
+    });
 }

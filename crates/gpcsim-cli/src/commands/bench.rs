@@ -417,3 +417,29 @@ fn run_scaling(out: Option<&std::path::Path>) -> anyhow::Result<()> {
     crate::output::outln!("wrote {} files to {}", written.len(), out.display());
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::BenchArgs;
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Cli {
+        #[command(flatten)]
+        bench: BenchArgs,
+    }
+
+    /// `--out` belongs to `--scaling`, which runs alone.
+    #[test]
+    fn scaling_options_are_judged() {
+        assert!(Cli::try_parse_from(["bench", "--out", "x"]).is_err());
+        for other in [["--mc", "5"], ["--repeat", "2"], ["--json", "f.json"]] {
+            let mut args = vec!["bench", "--scaling"];
+            args.extend(other);
+            assert!(Cli::try_parse_from(args).is_err(), "{other:?}");
+        }
+        let cli = Cli::try_parse_from(["bench", "--scaling", "--out", "x"]).unwrap();
+        assert!(cli.bench.scaling && cli.bench.out.is_some());
+        assert!(!Cli::try_parse_from(["bench"]).unwrap().bench.scaling);
+    }
+}
