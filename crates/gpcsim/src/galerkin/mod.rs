@@ -42,9 +42,12 @@
 //! R. G. Ghanem, P. D. Spanos, *Stochastic Finite Elements: A Spectral Approach*, 1991;
 //! D. Xiu, *Numerical Methods for Stochastic Computations*, Princeton 2010, ch. 6.
 
+mod batch;
 mod kernels;
 mod offline;
 mod sparse;
+
+pub use batch::Batch;
 
 use crate::basis::{Basis, BasisError};
 use crate::family::Family;
@@ -96,6 +99,26 @@ pub enum GalerkinError {
         got: usize,
         /// The length needed.
         expected: usize,
+    },
+    /// A batch of no scenarios was asked for.
+    #[error("a batch needs at least one scenario")]
+    EmptyBatch,
+    /// A scenario index past the batch.
+    #[error("scenario {scenario} is past the batch of {scenarios}")]
+    ScenarioOutOfRange {
+        /// The index asked for.
+        scenario: usize,
+        /// Scenarios in the batch.
+        scenarios: usize,
+    },
+    /// A coefficient of one scenario of a batch became non-finite.
+    #[error("scenario {scenario}: {source}")]
+    ScenarioDiverged {
+        /// The lowest diverged scenario.
+        scenario: usize,
+        /// Where it diverged.
+        #[source]
+        source: Diverged,
     },
     /// The prediction would run past the grid.
     #[error("start step {start} plus horizon {horizon} is past the last step {last}")]
@@ -272,6 +295,36 @@ impl Galerkin {
                 node_inputs,
             },
         }
+    }
+
+    /// Tensor and multiplier entries one right-hand-side evaluation reads: the state-product
+    /// rows once per chunk of products, every chained product's entries, every multiplier's
+    /// padded rows (or its one precomputed column). The ideal cost of an evaluation is
+    /// proportional to this number.
+    ///
+    /// ```
+    /// use gpcsim::{galerkin::Galerkin, integrate::SolverSettings, test_models};
+    /// // dy/dt = −k y, k ~ U(0, 1) = (1 + ξ)/2: ⟨k Φ_γ Φ_i⟩ is tridiagonal (the three-term
+    /// // recurrence), each of the p + 1 rows padded to width 3.
+    /// let gpc = Galerkin::new(&test_models::decay_uniform(), 4, SolverSettings::default()).unwrap();
+    /// assert_eq!(gpc.nonzeros_per_rhs(), 3 * 5);
+    /// ```
+    pub fn nonzeros_per_rhs(&self) -> u64 {
+        let quadratic = self
+            .quadratic
+            .as_ref()
+            .map_or(0, |b| b.entries.nnz() as u64 * b.chunks.len() as u64);
+        let chains: u64 = self.chains.iter().map(|c| c.entries.nnz() as u64).sum();
+        let groups: u64 = self
+            .groups
+            .iter()
+            .map(|g| match (&g.one_column, &g.ell) {
+                (Some(col), _) => col.len() as u64,
+                (None, Some(ell)) => ell.index.len() as u64,
+                (None, None) => 0,
+            })
+            .sum();
+        quadratic + chains + groups
     }
 
     /// Floating-point operations of one right-hand-side evaluation, counted by running the
