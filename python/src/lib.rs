@@ -50,5 +50,13 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(methods::monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(methods::launch, m)?)?;
     m.add_class::<onboard::PyGalerkin>()?;
+    m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
     Ok(())
+}
+
+/// Panics with `message` inside [`guard::guarded`]: the test that a panic reaches Python as a
+/// `RuntimeError`, never as a crash or a `PanicException`.
+#[pyfunction]
+fn _panic_for_test(message: &str) -> PyResult<()> {
+    guard::guarded(|| panic!("{message}"))
 }

@@ -36,11 +36,16 @@ fn buffer<'a>(
     len: usize,
 ) -> PyResult<&'a mut [f64]> {
     let shape = array.shape().to_vec();
-    let slice = array.as_slice_mut().map_err(|_| {
+    let not_contiguous = || {
         value_error(format!(
             "{what} must be C-contiguous (it is written in place; use numpy.ascontiguousarray once and keep that array)"
         ))
-    })?;
+    };
+    // A Fortran-ordered array is contiguous too, but in the wrong order.
+    if !array.is_c_contiguous() {
+        return Err(not_contiguous());
+    }
+    let slice = array.as_slice_mut().map_err(|_| not_contiguous())?;
     if slice.len() != len {
         return Err(value_error(format!(
             "{what} has {} values (shape {shape:?}), expected {len}",
