@@ -16,6 +16,12 @@
 //! PyO3 user guide, "Parallelism" and "Calling Rust from Python" (pyo3.rs); the numpy crate's
 //! documentation (docs.rs/numpy).
 
+#![allow(
+    clippy::result_large_err,
+    reason = "a gpcsim_model::ModelError comes back at most once per model load, off any hot path \
+              (the model crate makes the same choice)"
+)]
+
 mod arrays;
 mod basis;
 mod errors;

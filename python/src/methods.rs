@@ -9,9 +9,9 @@
 //! `tolerance` (of the error estimate, relative to each state's scale), `estimate` (compute the
 //! spectral methods' estimate), `stability` (check the integrator's stability first).
 
+use gpcsim::collocation::Collocation;
 use gpcsim::integrate::{Integrator, SolverSettings};
 use gpcsim::method::{Checks, Method, Solution, StochasticGalerkin};
-use gpcsim::collocation::Collocation;
 use gpcsim::montecarlo::{MonteCarlo, Sampling};
 use gpcsim::system::Problem;
 use pyo3::prelude::*;
@@ -61,11 +61,7 @@ fn checks(tolerance: f64, estimate: bool, stability: bool, force: bool) -> PyRes
 
 /// Solves `problem` by `method` with the GIL released, checking for Ctrl-C at each progress
 /// report.
-fn solve(
-    py: Python<'_>,
-    method: &(dyn Method + Sync),
-    problem: &Problem,
-) -> PyResult<Solution> {
+fn solve(py: Python<'_>, method: &(dyn Method + Sync), problem: &Problem) -> PyResult<Solution> {
     detached(py, |interrupt: &Interrupt| {
         method
             .solve(problem, &mut |_| interrupt.check())
@@ -218,7 +214,10 @@ impl PyLaunch {
                 m.set_item("std", std)?;
                 m.set_item(
                     "standard_error_of_mean",
-                    mc.solution.error_estimate.as_ref().map(|e| e.mean_at_end[s]),
+                    mc.solution
+                        .error_estimate
+                        .as_ref()
+                        .map(|e| e.mean_at_end[s]),
                 )?;
                 entry.set_item("mc", m)?;
             }
@@ -262,7 +261,11 @@ pub(crate) fn launch(
 ) -> PyResult<PyLaunch> {
     guarded(|| {
         let degree = count("degree", degree, 1)?;
-        let samples = if mc == 0 { 0 } else { count("mc", mc, 2)? as u64 };
+        let samples = if mc == 0 {
+            0
+        } else {
+            count("mc", mc, 2)? as u64
+        };
         let seed = count("seed", seed, 0)? as u64;
         let overrides = overrides_from(overrides)?;
         let model = py

@@ -32,9 +32,9 @@ pub(crate) fn overrides_from(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Ove
         if let Ok(table) = value.cast::<PyDict>() {
             for (k, v) in table.iter() {
                 let k: String = k.extract()?;
-                let v: f64 = v.extract().map_err(|_| {
-                    value_error(format!("{name}.{k} must be a number, got {v}"))
-                })?;
+                let v: f64 = v
+                    .extract()
+                    .map_err(|_| value_error(format!("{name}.{k} must be a number, got {v}")))?;
                 overrides = overrides.input(name.clone(), k, v);
             }
         } else {
@@ -115,7 +115,12 @@ impl PyModel {
     /// The state names, in order.
     #[getter]
     fn states(&self) -> Vec<String> {
-        self.model.system.states.iter().map(|s| s.name.clone()).collect()
+        self.model
+            .system
+            .states
+            .iter()
+            .map(|s| s.name.clone())
+            .collect()
     }
     /// The uncertain inputs as (name, distribution) pairs, e.g. ("k", "uniform(low=0, high=1)").
     #[getter]

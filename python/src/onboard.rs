@@ -60,14 +60,21 @@ impl PyGalerkin {
     /// `Galerkin(model, degree, *, integrator=None)`: the offline phase.
     #[new]
     #[pyo3(signature = (model, degree, *, integrator=None))]
-    fn new(py: Python<'_>, model: &PyModel, degree: i64, integrator: Option<&str>) -> PyResult<Self> {
+    fn new(
+        py: Python<'_>,
+        model: &PyModel,
+        degree: i64,
+        integrator: Option<&str>,
+    ) -> PyResult<Self> {
         guarded(|| {
             let degree = count("degree", degree, 0)?;
             let mut settings = model.model.settings;
             if let Some(name) = integrator {
-                settings.integrator = gpcsim::integrate::Integrator::from_name(name)
-                    .ok_or_else(|| {
-                        value_error(format!("unknown integrator {name:?}: use euler, heun or rk4"))
+                settings.integrator =
+                    gpcsim::integrate::Integrator::from_name(name).ok_or_else(|| {
+                        value_error(format!(
+                            "unknown integrator {name:?}: use euler, heun or rk4"
+                        ))
                     })?;
             }
             let problem = model.model.problem();
@@ -80,7 +87,11 @@ impl PyGalerkin {
     }
     /// The initial coefficients, a new (states, M) array to advance with `predict`.
     fn initial<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        shaped(py, self.gpc.initial().to_vec(), (self.states(), self.gpc.terms()))
+        shaped(
+            py,
+            self.gpc.initial().to_vec(),
+            (self.states(), self.gpc.terms()),
+        )
     }
     /// `predict(start_step, steps, x, trajectory=None)`: advance `x` (states × M values) in
     /// place from step `start_step` by `steps` steps; when given, `trajectory` (steps × states
@@ -129,7 +140,11 @@ impl PyGalerkin {
     }
     /// `set_deterministic(values, x)`: sets `x` to a state without uncertainty (coefficient 0
     /// of each state its value, every other coefficient 0), in place.
-    fn set_deterministic(&self, values: Vec<f64>, mut x: PyReadwriteArrayDyn<'_, f64>) -> PyResult<()> {
+    fn set_deterministic(
+        &self,
+        values: Vec<f64>,
+        mut x: PyReadwriteArrayDyn<'_, f64>,
+    ) -> PyResult<()> {
         guarded(|| {
             if values.len() != self.states() {
                 return Err(value_error(format!(
@@ -156,7 +171,12 @@ impl PyGalerkin {
     /// The state names.
     #[getter]
     fn state_names(&self) -> Vec<String> {
-        self.gpc.system().states.iter().map(|s| s.name.clone()).collect()
+        self.gpc
+            .system()
+            .states
+            .iter()
+            .map(|s| s.name.clone())
+            .collect()
     }
     /// Total degree.
     #[getter]

@@ -50,7 +50,10 @@ pub(crate) struct PyPce {
 }
 
 /// A (K, M) or (M,) coefficient array as (K, output-major values).
-fn coefficient_rows(array: &PyReadonlyArrayDyn<'_, f64>, terms: usize) -> PyResult<(usize, Vec<f64>)> {
+fn coefficient_rows(
+    array: &PyReadonlyArrayDyn<'_, f64>,
+    terms: usize,
+) -> PyResult<(usize, Vec<f64>)> {
     let shape = array.shape().to_vec();
     let outputs = match shape.as_slice() {
         [m] if *m == terms => 1,
@@ -61,9 +64,10 @@ fn coefficient_rows(array: &PyReadonlyArrayDyn<'_, f64>, terms: usize) -> PyResu
             )));
         }
     };
-    let values = array.as_slice().map(<[f64]>::to_vec).unwrap_or_else(|_| {
-        array.as_array().iter().copied().collect()
-    });
+    let values = array
+        .as_slice()
+        .map(<[f64]>::to_vec)
+        .unwrap_or_else(|_| array.as_array().iter().copied().collect());
     Ok((outputs, values))
 }
 
@@ -193,7 +197,9 @@ impl PyPce {
     /// The variance of each output, (K,).
     #[getter]
     fn variance<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        let v: Vec<f64> = (0..self.pce.outputs()).map(|o| self.pce.variance(o)).collect();
+        let v: Vec<f64> = (0..self.pce.outputs())
+            .map(|o| self.pce.variance(o))
+            .collect();
         PyArray1::from_vec(py, v)
     }
     /// The standard deviation of each output, (K,).
@@ -289,7 +295,14 @@ impl PyPce {
 }
 
 /// `rows` points (row-major, `dims` each) through the expansion: (rows, k) values.
-fn evaluate_many(pce: &Pce, points: &[f64], rows: usize, dims: usize, k: usize, m: usize) -> Vec<f64> {
+fn evaluate_many(
+    pce: &Pce,
+    points: &[f64],
+    rows: usize,
+    dims: usize,
+    k: usize,
+    m: usize,
+) -> Vec<f64> {
     let evaluator = BasisEvaluator::new(pce.basis(), pce.families());
     let mut scratch = evaluator.scratch();
     let mut phi = vec![0.0; m];

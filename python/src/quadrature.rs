@@ -143,6 +143,9 @@ impl PyFamily {
     }
 }
 
+/// A one-dimensional rule as numpy arrays.
+type NodesAndWeights<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
 /// `gauss(family, n, *, alpha=None, beta=None) -> (nodes, weights)`: the n-point Gauss rule of
 /// a family's probability measure (weights sum to 1, nodes ascending).
 #[pyfunction]
@@ -153,7 +156,7 @@ pub(crate) fn gauss<'py>(
     n: i64,
     alpha: Option<f64>,
     beta: Option<f64>,
-) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+) -> PyResult<NodesAndWeights<'py>> {
     guarded(|| {
         let family = match family.extract::<String>() {
             Ok(name) => family_from(&name, alpha, beta)?,
@@ -192,7 +195,11 @@ impl PyTensorRule {
     /// `TensorRule(families, points)`: the tensor product of Gauss rules of `points` points per
     /// family (an int, or one int per family).
     #[new]
-    fn new(py: Python<'_>, families: &Bound<'_, PyAny>, points: &Bound<'_, PyAny>) -> PyResult<Self> {
+    fn new(
+        py: Python<'_>,
+        families: &Bound<'_, PyAny>,
+        points: &Bound<'_, PyAny>,
+    ) -> PyResult<Self> {
         guarded(|| {
             let families = extract_families(families)?;
             if families.is_empty() {
@@ -254,7 +261,11 @@ impl PyTensorRule {
     /// The nodes, an (N, dims) array of standard-variable values.
     #[getter]
     fn nodes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        shaped(py, self.rule.nodes.clone(), (self.rule.len(), self.rule.dims))
+        shaped(
+            py,
+            self.rule.nodes.clone(),
+            (self.rule.len(), self.rule.dims),
+        )
     }
     /// The weights, (N,), summing to 1.
     #[getter]

@@ -57,7 +57,11 @@ impl PySolution {
         };
         let t = py.detach(|| pce.sobol_trajectory());
         let values = if total { t.total } else { t.first };
-        Ok(Some(shaped(py, values, (t.times.len(), t.states, t.inputs))?))
+        Ok(Some(shaped(
+            py,
+            values,
+            (t.times.len(), t.states, t.inputs),
+        )?))
     }
 }
 
