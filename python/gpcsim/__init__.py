@@ -11,6 +11,10 @@ PyO3, with numpy arrays in and out.
 - Methods: ``galerkin(model, degree)``, ``collocation(model, degree, points=...|smolyak=...)``,
   ``monte_carlo(model, samples, seed=..., qmc=False)``, each a ``Solution``; ``launch(...)`` is
   the truck launch study of ``gpcsim launch``.
+- Black-box models: ``normal``/``uniform``/``gamma``/``beta`` inputs, ``uq(inputs, f,
+  design=..., samples=..., method="lars")`` on a vectorised Python function, ``fit(inputs, X,
+  Y)``, and the ``Surrogate`` they return (``eval``, ``save``/``load``, ``quantiles``,
+  ``exceedance``, ``statistics``).
 - On board: ``Galerkin(model, degree)`` with ``initial()`` and ``predict(start_step, steps, x)``
   in place on a numpy coefficient array.
 
@@ -28,6 +32,7 @@ Example::
 
 from ._native import (
     Basis,
+    Distribution,
     Family,
     Galerkin,
     Launch,
@@ -35,20 +40,28 @@ from ._native import (
     Pce,
     PceTrajectory,
     Solution,
+    Surrogate,
     TensorRule,
     __version__,
+    beta,
     collocation,
     embedded_model,
     embedded_names,
+    fit,
     galerkin,
+    gamma,
     gauss,
     launch,
     load_model,
     monte_carlo,
+    normal,
+    uniform,
+    uq,
 )
 
 __all__ = [
     "Basis",
+    "Distribution",
     "Family",
     "Galerkin",
     "Launch",
@@ -56,14 +69,21 @@ __all__ = [
     "Pce",
     "PceTrajectory",
     "Solution",
+    "Surrogate",
     "TensorRule",
     "__version__",
+    "beta",
     "collocation",
     "embedded_model",
     "embedded_names",
+    "fit",
     "galerkin",
+    "gamma",
     "gauss",
     "launch",
     "load_model",
     "monte_carlo",
+    "normal",
+    "uniform",
+    "uq",
 ]

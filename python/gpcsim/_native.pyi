@@ -276,3 +276,98 @@ class Galerkin:
     def flops_per_step(self) -> int: ...
 
 def _panic_for_test(message: str) -> None: ...
+
+class Distribution:
+    """A validated distribution of an uncertain input."""
+
+    @property
+    def mean(self) -> float: ...
+    @property
+    def std(self) -> float: ...
+    @property
+    def family(self) -> Family: ...
+    def pdf(self, x: float) -> float: ...
+    def cdf(self, x: float) -> float: ...
+    def inverse_cdf(self, p: float) -> float: ...
+    def to_standard(self, x: float) -> float: ...
+    def from_standard(self, xi: float) -> float: ...
+
+def normal(mean: float, std: float) -> Distribution: ...
+def uniform(low: float, high: float) -> Distribution: ...
+def gamma(shape: float, scale: float) -> Distribution: ...
+def beta(alpha: float, beta: float, low: float = 0.0, high: float = 1.0) -> Distribution: ...
+
+Inputs = Union[Dict[str, Distribution], Sequence[Tuple[str, Distribution]], Model]
+
+class Surrogate:
+    """A PCE surrogate over named inputs."""
+
+    @staticmethod
+    def load(path: Union[str, os.PathLike]) -> "Surrogate": ...
+    @staticmethod
+    def from_json(text: str) -> "Surrogate": ...
+    def save(self, path: Union[str, os.PathLike]) -> None: ...
+    def to_json(self) -> str: ...
+    def eval(self, x: npt.ArrayLike) -> FloatArray:
+        """Physical points (N, d) -> outputs (N, K)."""
+    def __call__(self, x: npt.ArrayLike) -> FloatArray: ...
+    def quantiles(
+        self, probabilities: Sequence[float], samples: int = 100_000, seed: int = 0
+    ) -> Tuple[FloatArray, FloatArray]:
+        """(values, standard_errors), each (K, P)."""
+    def exceedance(
+        self, condition: str, samples: int = 100_000, seed: int = 0
+    ) -> Tuple[float, float]:
+        """(probability, standard_error) of a condition such as "y0 > 3.2"."""
+    def statistics(
+        self,
+        quantiles: Sequence[float] = (0.01, 0.5, 0.99),
+        conditions: Sequence[str] = (),
+        samples: int = 100_000,
+        seed: int = 0,
+    ) -> Dict[str, Any]: ...
+    @property
+    def pce(self) -> Pce: ...
+    @property
+    def inputs(self) -> List[Tuple[str, Distribution]]: ...
+    @property
+    def outputs(self) -> List[str]: ...
+    @property
+    def source(self) -> str: ...
+    @property
+    def errors(self) -> Dict[str, Optional[List[float]]]: ...
+    @property
+    def evaluations(self) -> int: ...
+    @property
+    def fit_info(self) -> Optional[Dict[str, Any]]: ...
+
+def uq(
+    inputs: Inputs,
+    f: Any,
+    *,
+    design: str = "lhs",
+    samples: Optional[int] = None,
+    points: Optional[int] = None,
+    level: Optional[int] = None,
+    seed: int = 1,
+    method: str = "lars",
+    degree: Optional[int] = None,
+    max_degree: int = 12,
+    q: float = 1.0,
+    outputs: Optional[Sequence[str]] = None,
+    batch: int = 10_000,
+) -> Surrogate:
+    """Evaluate a vectorised f ((n, d) -> (n,) or (n, K)) on a design, in batches, and fit."""
+
+def fit(
+    inputs: Inputs,
+    x: npt.ArrayLike,
+    y: npt.ArrayLike,
+    *,
+    weights: Optional[npt.ArrayLike] = None,
+    method: str = "lars",
+    degree: Optional[int] = None,
+    max_degree: int = 12,
+    q: float = 1.0,
+    outputs: Optional[Sequence[str]] = None,
+) -> Surrogate: ...

@@ -24,6 +24,7 @@
 
 mod arrays;
 mod basis;
+mod distribution;
 mod errors;
 mod guard;
 mod methods;
@@ -32,6 +33,7 @@ mod onboard;
 mod pce;
 mod quadrature;
 mod solution;
+mod surrogate;
 
 use pyo3::prelude::*;
 
@@ -56,6 +58,14 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(methods::monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(methods::launch, m)?)?;
     m.add_class::<onboard::PyGalerkin>()?;
+    m.add_class::<distribution::PyDistribution>()?;
+    m.add_function(wrap_pyfunction!(distribution::normal, m)?)?;
+    m.add_function(wrap_pyfunction!(distribution::uniform, m)?)?;
+    m.add_function(wrap_pyfunction!(distribution::gamma, m)?)?;
+    m.add_function(wrap_pyfunction!(distribution::beta, m)?)?;
+    m.add_class::<surrogate::PySurrogate>()?;
+    m.add_function(wrap_pyfunction!(surrogate::uq, m)?)?;
+    m.add_function(wrap_pyfunction!(surrogate::fit_data, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
     Ok(())
 }

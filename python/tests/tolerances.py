@@ -30,3 +30,13 @@ MC_STANDARD_ERRORS = 4.0
 # The Ctrl-C test: an interrupted Monte Carlo run of 10^6 truck samples (7 s on two cores)
 # stops within this many seconds of the interrupt (one wave of samples is well under it).
 INTERRUPT_SECONDS = 3.0
+
+# Ishigami by LARS (degree auto) on 400 scrambled Sobol' points: the regression crate's target
+# is a median max error of 3e-4 over S and ST at 200 points (5 designs); one design at twice
+# the points stays within a few times that.
+ISHIGAMI_LARS_INDEX = 5e-3
+
+# surrogate.json is written with the shortest round-trip digits, but read back by serde_json
+# without its float_roundtrip feature, which may land one ulp off (measured: 1 coefficient of
+# 12, by 1 ulp). Two ulps of the largest coefficient bound it.
+JSON_ROUND_TRIP_ULPS = 2
