@@ -9,8 +9,10 @@
    error estimate and the arrays included). Target: within 1.5x of the CLI's offline + online.
 2. A numpy-vectorised Python model of 10^4 evaluations (the truck of peers/truck.py at a
    10^4-node Gauss-Hermite tensor rule, projected onto degree-4 chaos): gpcsim's overhead
-   (rule, nodes array, projection) beyond the function's own time. Target: <= 10 %. The same
-   for a cheap model (Ishigami, 22^3 nodes, degree 8), where the projection dominates.
+   beyond the function's own time, (a) driven from Python (TensorRule, nodes, Pce.project)
+   and (b) by `uq`, which calls the function itself (time inside the function measured during
+   the call). Target: <= 10 %. The same for a cheap model (Ishigami, 22^3 nodes, degree 8),
+   where the projection itself dominates.
 3. Import time of `gpcsim` (without numpy, which the module does not import until an array
    is made), and with numpy. Target: <= 100 ms.
 
@@ -115,6 +117,48 @@ def model_target(repeat, name, model, families, points, degree):
     }
 
 
+def uq_target(repeat, name, model, inputs, points, degree):
+    """`uq` calling the Python function itself (design, batches, arrays, projection): the
+    wall time of the call against the time spent inside the function during that call."""
+    runs = []
+    for _ in range(repeat):
+        inside = [0.0]
+
+        def timed(x):
+            start = time.perf_counter()
+            y = model(x)
+            inside[0] += time.perf_counter() - start
+            return y
+
+        start = time.perf_counter()
+        s = gpcsim.uq(inputs, timed, design="gauss", points=points, method="projection",
+                      degree=degree)
+        total = time.perf_counter() - start
+        fit = s.fit_info["seconds"]["fit"]
+        runs.append((total - inside[0], inside[0], total, fit, s.evaluations))
+    overhead, function, total, fit, evaluations = min(runs)
+    return {
+        "model": name,
+        "evaluations": evaluations,
+        "function_s": function,
+        "total_s": total,
+        "overhead_s": overhead,
+        "overhead_percent": 100 * overhead / function,
+        "fit_s": fit,
+        "calling_s": overhead - fit,
+        "calling_percent": 100 * (overhead - fit) / function,
+    }
+
+
+def truck_physical(x):
+    """The numpy truck at physical inputs x (N, 4): the states at t_end, (N, 4)."""
+    return truck.euler(*x.T).T
+
+
+def ishigami_physical(x):
+    return np.sin(x[:, 0]) + 7.0 * np.sin(x[:, 1]) ** 2 + 0.1 * x[:, 2] ** 4 * np.sin(x[:, 0])
+
+
 def import_time(code, module):
     """Cumulative import time of `module` (microseconds, -X importtime) when `code` runs."""
     out = subprocess.run([sys.executable, "-X", "importtime", "-c", code], check=True,
@@ -152,6 +196,13 @@ def main():
         model_target(args.repeat, "Ishigami (numpy, one expression)", ishigami_model,
                      ["legendre"] * 3, 22, 8),
     ]
+    truck_inputs = [(n, gpcsim.normal(m, sd)) for n, (m, sd) in truck.INPUTS.items()]
+    uqs = [
+        uq_target(max(2, args.repeat // 2), "truck (numpy Euler, 2400 steps)", truck_physical,
+                  truck_inputs, 10, 4),
+        uq_target(args.repeat, "Ishigami (numpy, one expression)", ishigami_physical,
+                  {n: gpcsim.uniform(-math.pi, math.pi) for n in ("x1", "x2", "x3")}, 22, 8),
+    ]
     imports = import_target(args.repeat)
 
     ms = lambda s: f"{s * 1e3:.1f} ms"  # noqa: E731
@@ -171,12 +222,19 @@ def main():
               f"{ms(m['function_s'])}; gpcsim {ms(m['overhead_s'])} = "
               f"{m['overhead_percent']:.1f} % (rule {ms(m['rule_s'])}, nodes "
               f"{ms(m['nodes_s'])}, projection {ms(m['projection_s'])}) | <= 10 % |")
+    for m in uqs:
+        print(f"| `uq(..., design=\"gauss\", method=\"projection\")`, {m['model']}: "
+              f"{m['evaluations']} evaluations | function {ms(m['function_s'])}; gpcsim "
+              f"{ms(m['overhead_s'])} = {m['overhead_percent']:.1f} % (design, batches and "
+              f"arrays {ms(m['calling_s'])} = {m['calling_percent']:.1f} %; the fit with its "
+              f"LOO error {ms(m['fit_s'])}) | <= 10 % |")
     print(f"| `import gpcsim` | {ms(imports['import_gpcsim_s'])} (after numpy: "
           f"{ms(imports['import_gpcsim_after_numpy_s'])}; numpy itself "
           f"{ms(imports['import_numpy_s'])}) | <= 100 ms |")
     if args.json:
         pathlib.Path(args.json).write_text(
-            json.dumps({"launch": launch, "models": models, "imports": imports}, indent=2))
+            json.dumps({"launch": launch, "models": models, "uq": uqs, "imports": imports},
+                       indent=2))
 
 
 if __name__ == "__main__":

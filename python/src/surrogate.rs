@@ -26,6 +26,7 @@ use numpy::{PyArray2, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyOSError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use std::time::Instant;
 
 use crate::arrays::{rows_and_columns, shaped};
 use crate::distribution::{PyDistribution, extract_inputs};
@@ -240,9 +241,12 @@ pub(crate) fn uq(
         let batch = count("batch", batch, 1)?;
         let seed = count("seed", seed, 0)? as u64;
         let distributions: Vec<_> = named.iter().map(|i| i.distribution).collect();
+        let started = Instant::now();
         let plan = py
             .detach(|| design::generate(&distributions, kind, size, seed))
             .map_err(invalid)?;
+        let design_seconds = started.elapsed().as_secs_f64();
+        let mut function_seconds = 0.0;
         let (n, d) = (plan.len(), plan.dims());
         let mut y = Vec::new();
         let mut k = None;
@@ -254,7 +258,9 @@ pub(crate) fn uq(
                 plan.points()[start * d..(start + rows) * d].to_vec(),
                 (rows, d),
             )?;
+            let called = Instant::now();
             let result = f.call1((x,))?;
+            function_seconds += called.elapsed().as_secs_f64();
             let (outputs, values) = batch_values(py, &result, rows, start)?;
             match k {
                 None => k = Some(outputs),
