@@ -285,6 +285,7 @@ pub(crate) fn uq(
             py.check_signals()?;
         }
         let k = k.unwrap_or(1);
+        let fitting = Instant::now();
         let fitted = detached(py, |_| {
             regression::fit(
                 &distributions,
@@ -296,7 +297,18 @@ pub(crate) fn uq(
             )
             .map_err(invalid)
         })?;
-        surrogate_of(named, outputs, fitted)
+        let fit_seconds = fitting.elapsed().as_secs_f64();
+        let mut surrogate = surrogate_of(named, outputs, fitted)?;
+        if let Some(info) = surrogate.info.as_mut() {
+            // Where the time went: the design, the Python function, the fit (with its LOO).
+            info["seconds"] = serde_json::json!({
+                "design": design_seconds,
+                "function": function_seconds,
+                "fit": fit_seconds,
+                "total": started.elapsed().as_secs_f64(),
+            });
+        }
+        Ok(surrogate)
     })
 }
 
