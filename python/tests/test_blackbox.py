@@ -103,3 +103,33 @@ def test_black_box_errors():
         gpcsim.Surrogate.load("/nonexistent/surrogate.json")
     with pytest.raises(ValueError, match="line 1"):
         gpcsim.Surrogate.from_json("{")
+
+
+def test_distributions_against_closed_forms():
+    g = gpcsim.gamma(2.0, 1.5)  # mean k theta, std sqrt(k) theta
+    assert abs(g.mean - 3.0) < EXACT_RELATIVE and abs(g.std - math.sqrt(2) * 1.5) < 1e-12
+    b = gpcsim.beta(2.0, 3.0, -1.0, 3.0)  # mean low + (high - low) a / (a + b)
+    assert abs(b.mean - (-1.0 + 4.0 * 0.4)) < EXACT_RELATIVE
+    n = gpcsim.normal(2.0, 3.0)
+    assert abs(n.inverse_cdf(0.975) - (2.0 + 3.0 * 1.959963984540054)) < 1e-9
+    assert abs(n.cdf(2.0) - 0.5) < EXACT_RELATIVE
+    assert n.family == gpcsim.Family("hermite") and g.family.name == "laguerre"
+    u = gpcsim.uniform(2.0, 6.0)
+    assert u.to_standard(3.0) == -0.5 and u.from_standard(0.5) == 5.0
+    assert repr(u) == "uniform(low=2, high=6)"
+
+
+def test_ctrl_c_stops_uq_between_batches():
+    import _thread
+
+    calls = []
+
+    def f(x):
+        calls.append(len(x))
+        if len(calls) == 1:
+            _thread.interrupt_main()  # as if Ctrl-C arrived during the first batch
+        return ishigami(x)
+
+    with pytest.raises(KeyboardInterrupt):
+        gpcsim.uq(INPUTS, f, samples=1000, batch=100)
+    assert len(calls) <= 2, calls
