@@ -36,7 +36,7 @@ pub struct ConvergenceArgs {
     /// A model file to study instead of the truck launch.
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Output directory (default gpcsim-out/convergence for the launch, gpcsim-out/<name>-convergence).
+    /// Output directory (default gpcsim-out/convergence for the launch, gpcsim-out/NAME-convergence for a model named NAME).
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
