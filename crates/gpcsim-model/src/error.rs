@@ -2,6 +2,7 @@
 
 use crate::expr::{ExprErrorKind, Function, RESERVED_NAMES};
 use gpcsim::distribution::DistributionError;
+use gpcsim::input_map::InputMapError;
 use gpcsim::system::{SystemError, TimeGridError};
 use std::fmt;
 
@@ -39,6 +40,7 @@ impl std::error::Error for ModelError {
             | ModelErrorKind::OverriddenDistribution { error, .. } => Some(error),
             ModelErrorKind::TimeGrid { error } => Some(error),
             ModelErrorKind::System { error } => Some(error),
+            ModelErrorKind::Correlation { error } => Some(error),
             _ => None,
         }
     }
@@ -74,6 +76,8 @@ pub enum Table {
     },
     /// The overrides ([`crate::Overrides`]); the key is the override's name (`I_e`, `u1.std`).
     Overrides,
+    /// `[correlation]`.
+    Correlation,
 }
 
 impl fmt::Display for Table {
@@ -94,6 +98,7 @@ impl fmt::Display for Table {
             Table::Input { index, name } => entry(f, "input", *index, name),
             Table::State { index, name } => entry(f, "state", *index, name),
             Table::Overrides => f.write_str("overrides"),
+            Table::Correlation => f.write_str("[correlation]"),
         }
     }
 }
@@ -417,6 +422,24 @@ pub enum ModelErrorKind {
     UnknownDistribution {
         /// The name.
         name: String,
+    },
+    /// A `germ` this crate does not know.
+    #[error("unknown germ \"{name}\" (known: native, hermite)")]
+    UnknownGerm {
+        /// The name.
+        name: String,
+    },
+    /// A correlation `kind` this crate does not know.
+    #[error("unknown correlation kind \"{name}\" (known: pearson, spearman)")]
+    UnknownCorrelationKind {
+        /// The name.
+        name: String,
+    },
+    /// A `[correlation]` that makes no input map (names the inputs concerned).
+    #[error("{error}")]
+    Correlation {
+        /// Why.
+        error: InputMapError,
     },
     /// Distribution parameters that do not make a distribution.
     #[error("invalid distribution parameters: {error}")]

@@ -198,12 +198,15 @@ pub struct Model {
     pub rate_texts: Vec<String>,
     /// The overrides applied, in the order given (empty without overrides).
     pub overrides: Vec<AppliedOverride>,
+    /// How the inputs are reached from the germ: per-input `germ` keys and `[correlation]`.
+    pub input_map: gpcsim::input_map::InputMap,
 }
 
 impl Model {
     /// The compiled system as a validated [`Problem`] (a compiled model always validates).
     pub fn problem(&self) -> Problem {
-        Problem::new(self.system.clone()).expect("the compiler emits only valid systems")
+        Problem::with_input_map(self.system.clone(), self.input_map.clone())
+            .expect("the compiler emits only valid systems and maps")
     }
 
     /// The value of a constant.

@@ -10,13 +10,23 @@ use crate::overrides::{
     self, AppliedOverride, ModelNames, OverrideKind, Overrides, Resolved, TimeKey,
 };
 use gpcsim::distribution::{Beta, Distribution, DistributionError, Gamma, Normal, Uniform};
+use gpcsim::input_map::{Correlation, CorrelationKind, Germ, InputMap};
 use gpcsim::integrate::{Integrator, SolverSettings};
 use gpcsim::system::{Input, StateInfo, System, TimeGrid, TimeGridError};
 use std::collections::HashMap;
 use std::sync::Arc;
 use toml::{Table as TomlTable, Value};
 
-const ROOT_KEYS: &[&str] = &["name", "time", "constants", "input", "let", "state"];
+const ROOT_KEYS: &[&str] = &[
+    "name",
+    "time",
+    "constants",
+    "input",
+    "let",
+    "state",
+    "correlation",
+];
+const CORRELATION_KEYS: &[&str] = &["inputs", "matrix", "kind"];
 const TIME_KEYS: &[&str] = &["t_end", "dt", "method", "record_every"];
 const STATE_KEYS: &[&str] = &["name", "initial", "rate", "unit"];
 const INPUT_KEYS: &[&str] = &["name", "distribution"];
@@ -75,6 +85,8 @@ struct RawInput {
     /// The distribution's parameter keys, in order.
     parameter_keys: &'static [&'static str],
     parameters: Vec<(&'static str, NumberOrText)>,
+    /// The `germ` key (native when absent).
+    germ: Germ,
 }
 
 struct RawState {
@@ -206,7 +218,24 @@ impl Reporter<'_> {
                 ));
             }
         };
-        self.check_keys(table, keys, &location)?;
+        // `germ` is allowed with every distribution.
+        let mut rest = table.clone();
+        let germ = match rest.remove("germ") {
+            None => Germ::Native,
+            Some(value) => {
+                let at = Location::key(location.clone(), "germ");
+                match self.string(&value, at.clone())?.as_str() {
+                    "native" => Germ::Native,
+                    "hermite" => Germ::Hermite,
+                    other => {
+                        return Err(
+                            self.error(at, ModelErrorKind::UnknownGerm { name: other.into() })
+                        );
+                    }
+                }
+            }
+        };
+        self.check_keys(&rest, keys, &location)?;
         let mut parameters = Vec::new();
         for &key in &keys[INPUT_KEYS.len()..] {
             let value = self.required(table, key, &location)?;
@@ -221,7 +250,56 @@ impl Reporter<'_> {
             distribution,
             parameter_keys: &keys[INPUT_KEYS.len()..],
             parameters,
+            germ,
         })
+    }
+
+    /// `[correlation]`: `inputs` (names), `matrix` (rows of numbers), `kind`.
+    fn read_correlation(&self, table: &TomlTable) -> Result<Correlation, ModelError> {
+        self.check_keys(table, CORRELATION_KEYS, &Table::Correlation)?;
+        let at = |key: &str| Location::key(Table::Correlation, key);
+        let inputs = match self.required(table, "inputs", &Table::Correlation)? {
+            Value::Array(names) => names
+                .iter()
+                .map(|v| self.string(v, at("inputs")))
+                .collect::<Result<Vec<_>, _>>()?,
+            other => return Err(self.wrong_type(at("inputs"), "an array of input names", other)),
+        };
+        const MATRIX: &str = "an array of rows of numbers";
+        let matrix = match self.required(table, "matrix", &Table::Correlation)? {
+            Value::Array(rows) => rows
+                .iter()
+                .map(|row| match row {
+                    Value::Array(entries) => entries
+                        .iter()
+                        .map(|v| match v {
+                            Value::Integer(i) => Ok(*i as f64),
+                            Value::Float(f) => Ok(*f),
+                            other => Err(self.wrong_type(at("matrix"), MATRIX, other)),
+                        })
+                        .collect::<Result<Vec<f64>, _>>(),
+                    other => Err(self.wrong_type(at("matrix"), MATRIX, other)),
+                })
+                .collect::<Result<Vec<_>, _>>()?,
+            other => return Err(self.wrong_type(at("matrix"), MATRIX, other)),
+        };
+        let kind = match self
+            .string(
+                self.required(table, "kind", &Table::Correlation)?,
+                at("kind"),
+            )?
+            .as_str()
+        {
+            "pearson" => CorrelationKind::Pearson,
+            "spearman" => CorrelationKind::Spearman,
+            other => {
+                return Err(self.error(
+                    at("kind"),
+                    ModelErrorKind::UnknownCorrelationKind { name: other.into() },
+                ));
+            }
+        };
+        Ok(Correlation::new(inputs, matrix, kind))
     }
 
     fn read_state(&self, index: usize, table: &TomlTable) -> Result<RawState, ModelError> {
@@ -567,6 +645,10 @@ pub(crate) fn compile(text: &str, file: &str, overrides: &Overrides) -> Result<M
         .enumerate()
         .map(|(i, t)| report.read_input(i, t))
         .collect::<Result<Vec<_>, _>>()?;
+    let correlation = report
+        .optional_table(&root, "correlation")?
+        .map(|t| report.read_correlation(t))
+        .transpose()?;
     let mut lets_raw = Vec::new();
     if let Some(table) = report.optional_table(&root, "let")? {
         for (key, value) in table {
@@ -878,6 +960,14 @@ pub(crate) fn compile(text: &str, file: &str, overrides: &Overrides) -> Result<M
             ModelErrorKind::System { error },
         )
     })?;
+    let germs: Vec<Germ> = inputs_raw.iter().map(|i| i.germ).collect();
+    let input_map =
+        InputMap::new(&system.inputs, &germs, correlation.as_ref()).map_err(|error| {
+            c.report.error(
+                Location::table(Table::Correlation),
+                ModelErrorKind::Correlation { error },
+            )
+        })?;
     let applied = plan
         .entries
         .iter()
@@ -914,5 +1004,6 @@ pub(crate) fn compile(text: &str, file: &str, overrides: &Overrides) -> Result<M
         lets: lets_raw,
         initial_texts: states_raw.iter().map(|s| s.initial.text()).collect(),
         rate_texts: states_raw.iter().map(|s| s.rate.text()).collect(),
+        input_map,
     })
 }

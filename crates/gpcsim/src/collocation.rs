@@ -348,11 +348,8 @@ impl Collocation {
         if dims == 0 {
             return Err(CollocationError::NoInputs);
         }
-        let families: Vec<Family> = system
-            .inputs
-            .iter()
-            .map(|i| i.distribution.family())
-            .collect();
+        // The germ's families: each input's own, or Hermite where it is transformed.
+        let families: Vec<Family> = problem.input_map().germ_families();
         let basis = Arc::new(Basis::total_degree(dims, self.degree)?);
         let rule = self.rule(&families)?;
         let nodes = rule.len();
@@ -369,7 +366,7 @@ impl Collocation {
             let last = (first + wave).min(chunks);
             let shares: Vec<Result<Share, CollocationError>> = (first..last)
                 .into_par_iter()
-                .map(|c| self.run_chunk(system, &plan, &basis, &families, &rule, c))
+                .map(|c| self.run_chunk(problem, &plan, &basis, &families, &rule, c))
                 .collect();
             // Chunk order: the same sums whatever the threads.
             for share in shares {
@@ -401,13 +398,15 @@ impl Collocation {
     /// Simulates nodes `c*CHUNK..` and returns their share of the coefficients.
     fn run_chunk(
         &self,
-        system: &crate::system::System,
+        problem: &Problem,
         plan: &BatchPlan,
         basis: &Basis,
         families: &[Family],
         rule: &TensorRule,
         c: usize,
     ) -> Result<Share, CollocationError> {
+        let system = problem.system();
+        let map = problem.input_map();
         let first = c * CHUNK;
         let lanes = (rule.len() - first).min(CHUNK);
         let dims = rule.dims;
@@ -421,8 +420,9 @@ impl Collocation {
         for l in 0..lanes {
             let q = first + l;
             let xi = rule.node(q);
-            for (j, input) in system.inputs.iter().enumerate() {
-                inputs[j * lanes + l] = input.distribution.from_standard(xi[j]);
+            // x = T(ξ) pointwise: exact for any input map.
+            for j in 0..dims {
+                inputs[j * lanes + l] = map.input(j, xi);
             }
             let row = &mut wphi[l * m..(l + 1) * m];
             evaluator.eval_into(xi, &mut scratch, row);

@@ -49,6 +49,7 @@ pub mod distribution;
 pub mod estimate;
 pub mod family;
 pub mod galerkin;
+pub mod input_map;
 pub mod integrate;
 pub mod method;
 pub mod montecarlo;

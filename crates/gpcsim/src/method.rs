@@ -514,9 +514,14 @@ impl StochasticGalerkin {
         let exactness = if gpc.is_exact() {
             Exactness::exact()
         } else {
-            Exactness::approximate(vec![
-                "non-polynomial terms are projected pseudo-spectrally at each evaluation".into(),
-            ])
+            let mut reasons = problem.input_map().approximations();
+            if !problem.is_polynomial() {
+                reasons.push(
+                    "non-polynomial terms are projected pseudo-spectrally at each evaluation"
+                        .into(),
+                );
+            }
+            Exactness::approximate(reasons)
         };
         Ok(Solution {
             method: MethodInfo::Galerkin {

@@ -458,7 +458,6 @@ impl MonteCarlo {
         progress: &mut dyn FnMut(u64, u64),
     ) -> Result<MonteCarloResult, MonteCarloError> {
         let start = Instant::now();
-        let system = problem.system();
         let plan = BatchPlan::new(problem, self.settings);
         if self.sampling == Sampling::Qmc && plan.inputs() > QMC_MAX_DIMENSIONS {
             return Err(MonteCarloError::TooManyQmcDimensions {
@@ -490,7 +489,7 @@ impl MonteCarlo {
                         sim: BatchSimulator::new(&plan, self.chunk),
                         inputs: vec![0.0; plan.inputs() * self.chunk],
                     },
-                    |w, (c, stream)| self.run_chunk(system, &plan, c, stream, w),
+                    |w, (c, stream)| self.run_chunk(problem, &plan, c, stream, w),
                 )
                 .collect();
             for r in results {
@@ -570,10 +569,56 @@ impl MonteCarlo {
         Ok(())
     }
 
+    /// Draws chunk `c`'s inputs through the problem's input map: the germ first (standard
+    /// normal for Hermite germs), then x = T(ξ). Per sample, germ variables are drawn in input
+    /// order from the chunk's stream, so the numbers do not depend on the thread count.
+    fn draw_mapped(
+        &self,
+        problem: &Problem,
+        c: u64,
+        mut rng: Xoshiro256PlusPlus,
+        lanes: usize,
+        inputs: &mut [f64],
+    ) -> Result<(), MonteCarloError> {
+        let map = problem.input_map();
+        let dims = map.len();
+        let mut xi = vec![0.0; dims];
+        let mut x = vec![0.0; dims];
+        for l in 0..lanes {
+            match self.sampling {
+                Sampling::Random => {
+                    for (j, v) in xi.iter_mut().enumerate() {
+                        *v = map.sample_germ(j, &mut rng);
+                    }
+                }
+                Sampling::Qmc => {
+                    let i = c * self.chunk as u64 + l as u64;
+                    let seed = qmc_seed(self.seed, i >> QMC_BLOCK_BITS);
+                    let index = (i & ((1 << QMC_BLOCK_BITS) - 1)) as u32;
+                    for (j, v) in xi.iter_mut().enumerate() {
+                        let u = f64::from(sobol_burley::sample(index, j as u32, seed));
+                        // Middle of the 2^-23 cell: inside (0, 1).
+                        *v = map
+                            .germ_quantile(j, u + f64::powi(2.0, -24))
+                            .map_err(|source| MonteCarloError::InverseCdf {
+                                input: problem.inputs[j].name.clone(),
+                                source,
+                            })?;
+                    }
+                }
+            }
+            map.map_into(&xi, &mut x);
+            for (j, &v) in x.iter().enumerate() {
+                inputs[j * lanes + l] = v;
+            }
+        }
+        Ok(())
+    }
+
     /// Simulates chunk `c` and reduces it to moments.
     fn run_chunk(
         &self,
-        system: &System,
+        problem: &Problem,
         plan: &BatchPlan,
         c: u64,
         stream: Xoshiro256PlusPlus,
@@ -583,7 +628,12 @@ impl MonteCarlo {
         let lanes = (self.samples - first).min(self.chunk as u64) as usize;
         let m = plan.inputs();
         let inputs = &mut w.inputs[..m * lanes];
-        self.draw(system, c, stream, lanes, inputs)?;
+        let system = problem.system();
+        if problem.input_map().is_native() {
+            self.draw(system, c, stream, lanes, inputs)?;
+        } else {
+            self.draw_mapped(problem, c, stream, lanes, inputs)?;
+        }
         let n = plan.states();
         let mut moments = Moments::empty(plan.recorded_len() * n);
         moments.count = lanes as u64;

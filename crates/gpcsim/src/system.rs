@@ -17,6 +17,7 @@
 pub mod grouping;
 
 use crate::distribution::Distribution;
+use crate::input_map::InputMap;
 use std::fmt;
 use std::sync::Arc;
 
@@ -423,6 +424,14 @@ pub enum SystemError {
         /// The coefficient.
         value: f64,
     },
+    /// An input map over a different number of inputs than the system has.
+    #[error("input map has {map} inputs, the system {inputs}")]
+    InputMapMismatch {
+        /// Inputs of the map.
+        map: usize,
+        /// Inputs of the system.
+        inputs: usize,
+    },
     /// An initial value has a term (polynomial or not) that depends on the states.
     #[error("the initial value of state {state} depends on the states")]
     InitialDependsOnStates {
@@ -624,32 +633,57 @@ impl System {
 /// assert!(Problem::new(empty).is_err()); // no states
 /// ```
 #[derive(Debug, Clone)]
-pub struct Problem(System);
+pub struct Problem {
+    system: System,
+    input_map: InputMap,
+}
 
 impl Problem {
-    /// Validates `system`.
+    /// Validates `system`; its inputs are independent, each on its own family's germ.
     ///
     /// # Errors
     ///
     /// Those of [`System::validate`].
     pub fn new(system: System) -> Result<Self, SystemError> {
         system.validate()?;
-        Ok(Self(system))
+        let input_map = InputMap::independent(&system.inputs);
+        Ok(Self { system, input_map })
+    }
+    /// Validates `system` with the inputs reached from the germ through `input_map`
+    /// (dependent inputs, isoprobabilistic germs: see [`crate::input_map`]).
+    ///
+    /// # Errors
+    ///
+    /// Those of [`System::validate`]; [`SystemError::InputMapMismatch`] if the map is not
+    /// over the system's inputs.
+    pub fn with_input_map(system: System, input_map: InputMap) -> Result<Self, SystemError> {
+        system.validate()?;
+        if input_map.len() != system.inputs.len() {
+            return Err(SystemError::InputMapMismatch {
+                map: input_map.len(),
+                inputs: system.inputs.len(),
+            });
+        }
+        Ok(Self { system, input_map })
     }
     /// The validated system.
     pub fn system(&self) -> &System {
-        &self.0
+        &self.system
     }
-    /// Gives the system back.
+    /// How the inputs are reached from the independent germ.
+    pub fn input_map(&self) -> &InputMap {
+        &self.input_map
+    }
+    /// Gives the system back (the input map is dropped).
     pub fn into_system(self) -> System {
-        self.0
+        self.system
     }
 }
 
 impl std::ops::Deref for Problem {
     type Target = System;
     fn deref(&self) -> &System {
-        &self.0
+        &self.system
     }
 }
 

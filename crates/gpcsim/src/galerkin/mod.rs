@@ -140,6 +140,8 @@ pub struct TensorReport {
 #[derive(Debug, Clone)]
 pub struct Galerkin {
     system: System,
+    /// How the inputs are reached from the germ ([`crate::input_map`]).
+    input_map: crate::input_map::InputMap,
     settings: SolverSettings,
     degree: usize,
     basis: Arc<Basis>,
@@ -226,9 +228,10 @@ impl Galerkin {
     pub fn state_len(&self) -> usize {
         self.states * self.m
     }
-    /// Whether every term was projected exactly (no non-polynomial terms).
+    /// Whether every term was projected exactly (no non-polynomial terms, and inputs affine
+    /// in the germ).
     pub fn is_exact(&self) -> bool {
-        self.projection.is_none()
+        self.projection.is_none() && self.input_map.is_linear()
     }
     /// The tensors built in the offline phase and their nonzeros.
     pub fn tensors(&self) -> &[TensorReport] {

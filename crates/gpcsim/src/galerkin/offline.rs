@@ -3,6 +3,7 @@
 
 use super::sparse::SparseRows;
 use super::*;
+use crate::input_map::InputMap;
 use crate::system::grouping::{GroupedTerms, KappaPart};
 
 /// Where a state monomial's expansion lives during an evaluation.
@@ -146,11 +147,9 @@ impl Galerkin {
         if n == 0 {
             return Err(GalerkinError::NoInputs);
         }
-        let families: Vec<Family> = system
-            .inputs
-            .iter()
-            .map(|i| i.distribution.family())
-            .collect();
+        let input_map = problem.input_map();
+        // The germ's families: each input's own, or Hermite where it is transformed.
+        let families: Vec<Family> = input_map.germ_families();
         let basis = Arc::new(Basis::total_degree(n, degree)?);
         let m = basis.len();
         let states = system.states.len();
@@ -173,7 +172,7 @@ impl Galerkin {
             if input_pces.contains_key(u) {
                 return Ok(());
             }
-            let pce = input_monomial_pce(system, &families, u, &mut basis_of)?;
+            let pce = input_monomial_pce(input_map, &families, u, degree, &mut basis_of)?;
             input_pces.insert(u.clone(), pce);
             Ok(())
         };
@@ -393,10 +392,11 @@ impl Galerkin {
         let projection = if system.is_polynomial() {
             None
         } else {
-            Some(projection_rule(system, &families, &basis, degree)?)
+            Some(projection_rule(input_map, &families, &basis, degree)?)
         };
         let mut me = Self {
             system: system.clone(),
+            input_map: input_map.clone(),
             settings,
             degree,
             basis,
@@ -435,9 +435,10 @@ impl Galerkin {
                                     .map_err(GalerkinError::from)
                             };
                             let p = input_monomial_pce(
-                                &self.system,
+                                &self.input_map,
                                 &self.families,
                                 &term.inputs,
+                                self.degree,
                                 &mut basis_of,
                             )?;
                             extra.insert(term.inputs.clone(), p);
@@ -472,23 +473,37 @@ impl Galerkin {
     }
 }
 
-/// Exact PCE of an input monomial `Π_j u_j^(a_j)` over the basis of its degree.
+/// PCE of an input monomial `Π_j u_j^(a_j)`: exact over the basis of its degree when every
+/// factor is affine in the germ; otherwise the projection of `U(T(ξ))` onto the degree-`degree`
+/// basis by a tensor Gauss rule ([`transformed_monomial_pce`]).
 fn input_monomial_pce(
-    system: &System,
+    map: &InputMap,
     families: &[Family],
     u: &Monomial,
+    degree: usize,
     basis_of: &mut impl FnMut(usize) -> Result<Basis, GalerkinError>,
 ) -> Result<(usize, Vec<f64>), GalerkinError> {
+    let factors = u.factors();
+    if !factors.iter().all(|&j| map.is_linear_in(j)) {
+        let basis = basis_of(degree)?;
+        return transformed_monomial_pce(map, families, u, &basis, degree);
+    }
     let n = families.len();
     let mut degree = 0usize;
     let mut coefficients = vec![1.0];
     let b1 = basis_of(1)?;
-    for j in u.factors() {
-        let (shift, scale) = system.inputs[j].distribution.affine_map();
-        let (c0, c1) = families[j].xi_coefficients();
+    for j in factors {
+        // x_j = shift + Σ_k s_k ξ_k with ξ_k = c0_k + c1_k φ₁(ξ_k) (φ₁ orthonormal).
+        let (shift, slopes) = map.linear(j).expect("checked affine");
         let mut linear = vec![0.0; n + 1];
-        linear[0] = shift + scale * c0;
-        linear[1 + j] = scale * c1;
+        linear[0] = shift;
+        for (k, &s) in slopes.iter().enumerate() {
+            if s != 0.0 {
+                let (c0, c1) = families[k].xi_coefficients();
+                linear[0] += s * c0;
+                linear[1 + k] = s * c1;
+            }
+        }
         let b_in = basis_of(degree)?;
         let b_out = basis_of(degree + 1)?;
         let t = TensorBuilder::new(families, &[&b_out, &b_in, &b1])?.build();
@@ -498,6 +513,51 @@ fn input_monomial_pce(
         degree += 1;
     }
     Ok((degree, coefficients))
+}
+
+/// `⟨U(T(ξ)) Φ_i⟩` for every `Φ_i` of `basis` (degree `degree`), by a tensor Gauss rule of the
+/// germ with `2(p + deg U) + 1` points per dimension (or `p + deg U + 1` when that is too
+/// large). `U(T(ξ))` is not a polynomial, so this is approximate: the rule's aliasing error
+/// decays as fast as the transform is smooth.
+fn transformed_monomial_pce(
+    map: &InputMap,
+    families: &[Family],
+    u: &Monomial,
+    basis: &Basis,
+    degree: usize,
+) -> Result<(usize, Vec<f64>), GalerkinError> {
+    let dims = families.len() as u32;
+    let d = degree + u.degree() as usize;
+    let fine = 2 * d + 1;
+    let per_dim = if (fine as u128).pow(dims) <= Galerkin::PROJECTION_PREFERRED as u128 {
+        fine
+    } else {
+        d + 1
+    };
+    let points: u128 = (per_dim as u128).pow(dims);
+    if points > Galerkin::PROJECTION_LIMIT as u128 {
+        return Err(GalerkinError::ProjectionRuleTooLarge {
+            points,
+            limit: Galerkin::PROJECTION_LIMIT,
+        });
+    }
+    let rule = TensorRule::isotropic(families, per_dim)?;
+    let m = basis.len();
+    let evaluator = BasisEvaluator::new(basis, families);
+    let mut scratch = evaluator.scratch();
+    let mut phi = vec![0.0; m];
+    let mut x = vec![0.0; families.len()];
+    let mut out = vec![0.0; m];
+    for q in 0..rule.len() {
+        let xi = rule.node(q);
+        evaluator.eval_into(xi, &mut scratch, &mut phi);
+        map.map_into(xi, &mut x);
+        let w = rule.weights[q] * u.eval(&x);
+        for (o, p) in out.iter_mut().zip(&phi) {
+            *o += w * p;
+        }
+    }
+    Ok((degree, out))
 }
 
 /// `A[i, γ] = Σ_j w_j ⟨Φ_i Φ_j Φ_γ⟩`, rows over `B_p`, columns over `B_q`.
@@ -526,7 +586,7 @@ fn multiplier_matrix(
 }
 
 fn projection_rule(
-    system: &System,
+    map: &InputMap,
     families: &[Family],
     basis: &Basis,
     degree: usize,
@@ -555,9 +615,10 @@ fn projection_rule(
     for q in 0..rule.len() {
         let xi = rule.node(q);
         evaluator.eval_into(xi, &mut scratch, &mut phi[q * m..(q + 1) * m]);
-        for (j, input) in system.inputs.iter().enumerate() {
-            inputs[q * families.len() + j] = input.distribution.from_standard(xi[j]);
-        }
+        map.map_into(
+            xi,
+            &mut inputs[q * families.len()..(q + 1) * families.len()],
+        );
     }
     Ok(Projection { rule, phi, inputs })
 }
