@@ -462,6 +462,20 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let mut summary = summary::problem(system, Some(&args.model));
     summary["solution"] = serde_json::to_value(&solution)?;
     summary["at_t_end"] = summary::at_t_end(system, stats);
+    // Dependent inputs or transformed germs: which input each germ variable belongs to, and
+    // that Sobol' indices are the germ's.
+    let germ = problem.input_map().germ_notes();
+    if !germ.is_empty() {
+        summary["germ"] = serde_json::json!({
+            "dependent_inputs": !problem.input_map().is_independent(),
+            "families": problem.input_map().germ_families().iter().map(|f| f.name()).collect::<Vec<_>>(),
+            "sobol_indices": "of the independent germ variables; germ j belongs to input j",
+            "notes": germ,
+        });
+        if solution.pce.is_some() {
+            notes.extend(germ.iter().map(|g| format!("note: {g}")));
+        }
+    }
     if solution.pce.is_some() {
         summary["surrogate"] = surrogate_summary(request.as_ref());
     }
