@@ -496,16 +496,30 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     };
     let mut files = study::write_all(&out_dir, &results, &summary)
         .with_context(|| format!("writing outputs of {}", model.name))?;
-    match trajectory_surrogate(system, &solution)? {
+    // A surrogate file describes a PCE over independent inputs on their own families; a PCE
+    // over a transformed or correlated germ would be read as one, wrongly.
+    let native = problem.input_map().is_native();
+    if !native && solution.pce.is_some() {
+        notes.push(format!(
+            "note: no {PCE_FILE} written: the PCE is over the germ of dependent or transformed inputs, which surrogate files do not describe"
+        ));
+    }
+    let surrogate = if native {
+        trajectory_surrogate(system, &solution)?
+    } else {
+        None
+    };
+    match surrogate {
         Some(surrogate) => files.extend(write_surrogate_outputs(
             out_dir.path(),
             &surrogate,
             &results,
             request.as_ref(),
         )?),
-        None => notes.push(format!(
+        None if native => notes.push(format!(
             "note: Monte Carlo has no PCE: no {PCE_FILE} written (use --method galerkin or collocation for a surrogate)"
         )),
+        None => {}
     }
     let written = out_dir.commit(&files)?;
     for note in notes {
