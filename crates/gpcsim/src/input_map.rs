@@ -366,8 +366,11 @@ impl InputMap {
                 }
             })
             .collect();
+        // `clone`, not a copy: distributions built from data need not stay `Copy`.
+        #[allow(clippy::clone_on_copy)]
+        let distributions = inputs.iter().map(|i| i.distribution.clone()).collect();
         Ok(Self {
-            distributions: inputs.iter().map(|i| i.distribution.clone()).collect(),
+            distributions,
             names: inputs.iter().map(|i| i.name.clone()).collect(),
             germs,
             transforms,
