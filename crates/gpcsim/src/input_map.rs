@@ -37,8 +37,8 @@
 //! not the inputs' own (which are defined in several inequivalent ways), and depend on that
 //! ordering.
 //!
-//! **Tails.** Φ(z) rounds to 1 for z ≳ 8.3; the probability fed to F⁻¹ is clamped to
-//! [[`PROBABILITY_FLOOR`], 1 − ε/2], so unbounded marginals saturate at about their
+//! **Tails.** Φ(z) rounds to 1 for z ≳ 8.3; the probability fed to F⁻¹ is clamped between
+//! [`PROBABILITY_FLOOR`] and 1 − ε/2, so unbounded marginals saturate at about their
 //! 1 − 10⁻¹⁶ quantile there, a region of germ probability below 10⁻¹⁶.
 //!
 //! ```
@@ -304,9 +304,38 @@ fn standard_normal() -> statrs::distribution::Normal {
     statrs::distribution::Normal::standard()
 }
 
-/// Φ(z), the standard normal CDF.
+/// Φ(z), the standard normal CDF, to a few ulps (statrs 0.19's is off by 1.4 · 10⁻¹¹ at z = 1).
+///
+/// With x = |z|/√2: for x < 1 the all-positive series
+/// erf x = (2/√π) e^(−x²) Σₙ 2ⁿ x^(2n+1) / (1·3···(2n+1)) (A&S 7.1.6), no cancellation;
+/// beyond, the continued fraction erfc x = (e^(−x²)/√π) / (x + (1/2)/(x + 1/(x + (3/2)/(x + …))))
+/// (A&S 7.1.14), evaluated backwards from 200 terms, which keeps full relative accuracy in the
+/// lower tail.
 fn phi(z: f64) -> f64 {
-    standard_normal().cdf(z)
+    if z.is_nan() {
+        return z;
+    }
+    let x = z.abs() / std::f64::consts::SQRT_2;
+    let erfc = if x < 1.0 {
+        let (mut term, mut sum, mut n) = (x, x, 0.0);
+        while term > 1e-17 * sum {
+            n += 1.0;
+            term *= 2.0 * x * x / (2.0 * n + 1.0);
+            sum += term;
+        }
+        1.0 - std::f64::consts::FRAC_2_SQRT_PI * (-x * x).exp() * sum
+    } else {
+        let mut f = x;
+        for n in (1..=200).rev() {
+            f = x + 0.5 * n as f64 / f;
+        }
+        (-x * x).exp() / (std::f64::consts::PI.sqrt() * f)
+    };
+    if z < 0.0 {
+        0.5 * erfc
+    } else {
+        1.0 - 0.5 * erfc
+    }
 }
 
 impl InputMap {
@@ -494,6 +523,15 @@ impl InputMap {
             cholesky,
             kind: c.kind,
         })
+    }
+
+    /// Whether the map was built over exactly `inputs` (names and distributions, in order).
+    pub fn is_over(&self, inputs: &[Input]) -> bool {
+        self.names.len() == inputs.len()
+            && inputs
+                .iter()
+                .zip(self.names.iter().zip(&self.distributions))
+                .all(|(i, (n, d))| &i.name == n && &i.distribution == d)
     }
 
     /// Number of inputs (and germ variables).
@@ -756,6 +794,39 @@ mod tests {
     }
 
     #[test]
+    fn phi_matches_reference_values() {
+        // 0.5 erfc(−z/√2) from CPython's math.erfc (Cody-accurate, ≈ 1 ulp).
+        let table = [
+            (-30.0, 4.906713927148764e-198),
+            (-8.0, 6.220960574271819e-16),
+            (-5.0, 2.866515718791946e-07),
+            (-3.6, 0.000159108590157534),
+            (-3.5, 0.00023262907903552504),
+            (-2.0, 0.02275013194817922),
+            (-1.42, 0.07780384052654642),
+            (-1.41, 0.07926984145339241),
+            (1.42, 0.9221961594734536),
+            (-0.9, 0.1840601253467595),
+            (-1.0, 0.15865525393145707),
+            (-0.3, 0.3820885778110474),
+            (0.0, 0.5),
+            (0.3, 0.6179114221889526),
+            (1.0, 0.8413447460685429),
+            (2.0, 0.9772498680518208),
+            (3.5, 0.9997673709209645),
+            (5.0, 0.9999997133484281),
+            (8.0, 0.9999999999999993),
+        ];
+        for (z, want) in table {
+            let got = phi(z);
+            assert!(
+                (got - want).abs() <= 1e-14 * want,
+                "Φ({z}) = {got}, want {want}"
+            );
+        }
+    }
+
+    #[test]
     fn cholesky_reproduces_the_matrix() {
         let r = [1.0, 0.5, 0.2, 0.5, 1.0, -0.3, 0.2, -0.3, 1.0];
         let l = cholesky(&r, 3).unwrap();
@@ -776,7 +847,11 @@ mod tests {
         assert!(!map.is_linear());
         // Φ(0) = 1/2 → the median 3; Φ(1) = 0.841344746068543 (A&S table 26.1).
         assert!((map.map(&[0.0])[0] - 3.0).abs() < 1e-15);
-        assert!((map.map(&[1.0])[0] - (2.0 + 2.0 * 0.841_344_746_068_543)).abs() < 1e-12);
+        let v = map.map(&[1.0])[0];
+        assert!(
+            (v - (2.0 + 2.0 * 0.841_344_746_068_543)).abs() < 1e-12,
+            "{v}"
+        );
         // The extreme tails stay finite.
         assert!(map.map(&[40.0])[0] <= 4.0 && map.map(&[-40.0])[0] >= 2.0);
     }

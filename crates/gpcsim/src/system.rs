@@ -424,8 +424,10 @@ pub enum SystemError {
         /// The coefficient.
         value: f64,
     },
-    /// An input map over a different number of inputs than the system has.
-    #[error("input map has {map} inputs, the system {inputs}")]
+    /// An input map built over other inputs (names or distributions) than the system's.
+    #[error(
+        "the input map was built over other inputs than the system's ({map} and {inputs} inputs)"
+    )]
     InputMapMismatch {
         /// Inputs of the map.
         map: usize,
@@ -654,11 +656,11 @@ impl Problem {
     ///
     /// # Errors
     ///
-    /// Those of [`System::validate`]; [`SystemError::InputMapMismatch`] if the map is not
-    /// over the system's inputs.
+    /// Those of [`System::validate`]; [`SystemError::InputMapMismatch`] if the map was not
+    /// built over the system's inputs (names and distributions, in order).
     pub fn with_input_map(system: System, input_map: InputMap) -> Result<Self, SystemError> {
         system.validate()?;
-        if input_map.len() != system.inputs.len() {
+        if !input_map.is_over(&system.inputs) {
             return Err(SystemError::InputMapMismatch {
                 map: input_map.len(),
                 inputs: system.inputs.len(),

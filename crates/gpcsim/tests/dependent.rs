@@ -239,9 +239,12 @@ fn nataf_collocation_agrees_with_monte_carlo_and_galerkin_is_flagged() {
     assert!((gm - end(&cs, 2).0).abs() < 1e-3, "{gm}");
 }
 
-/// Φ by the complementary error function, independent of the library's.
+/// Φ(z) = 1/2 + ∫₀ᶻ φ, by a 40-point Gauss–Legendre rule on [0, z]: independent of the
+/// library's Φ, and exact to rounding for the entire integrand on |z| ≤ 5.
 fn phi(z: f64) -> f64 {
-    0.5 * statrs::function::erf::erfc(-z / std::f64::consts::SQRT_2)
+    let rule = GaussRule::new(Family::Legendre, 40).unwrap();
+    let density = |t: f64| (-0.5 * t * t).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    0.5 + z * rule.integrate(|s| density(0.5 * z * (1.0 + s)))
 }
 
 #[test]
@@ -303,4 +306,19 @@ fn hermite_germ_on_uniform_equals_direct_quadrature() {
         gs <= truth && truth - gs <= truth - std + 1e-12,
         "galerkin std {gs} vs {truth}"
     );
+}
+
+#[test]
+fn a_map_over_other_inputs_is_refused() {
+    let system = products(vec![
+        input("a", Normal::new(0.0, 1.0).unwrap().into()),
+        input("b", Normal::new(0.0, 1.0).unwrap().into()),
+    ]);
+    let mut other = system.inputs.clone();
+    other[1].distribution = Normal::new(0.0, 2.0).unwrap().into();
+    let map = InputMap::new(&other, &[], None).unwrap();
+    assert!(matches!(
+        Problem::with_input_map(system, map),
+        Err(gpcsim::system::SystemError::InputMapMismatch { map: 2, inputs: 2 })
+    ));
 }
