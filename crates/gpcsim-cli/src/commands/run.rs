@@ -462,6 +462,20 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let mut summary = summary::problem(system, Some(&args.model));
     summary["solution"] = serde_json::to_value(&solution)?;
     summary["at_t_end"] = summary::at_t_end(system, stats);
+    // Dependent inputs or transformed germs: which input each germ variable belongs to, and
+    // that Sobol' indices are the germ's.
+    let germ = problem.input_map().germ_notes();
+    if !germ.is_empty() {
+        summary["germ"] = serde_json::json!({
+            "dependent_inputs": !problem.input_map().is_independent(),
+            "families": problem.input_map().germ_families().iter().map(|f| f.name()).collect::<Vec<_>>(),
+            "sobol_indices": "of the independent germ variables; germ j belongs to input j",
+            "notes": germ,
+        });
+        if solution.pce.is_some() {
+            notes.extend(germ.iter().map(|g| format!("note: {g}")));
+        }
+    }
     if solution.pce.is_some() {
         summary["surrogate"] = surrogate_summary(request.as_ref());
     }
@@ -482,16 +496,30 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     };
     let mut files = study::write_all(&out_dir, &results, &summary)
         .with_context(|| format!("writing outputs of {}", model.name))?;
-    match trajectory_surrogate(system, &solution)? {
+    // A surrogate file describes a PCE over independent inputs on their own families; a PCE
+    // over a transformed or correlated germ would be read as one, wrongly.
+    let native = problem.input_map().is_native();
+    if !native && solution.pce.is_some() {
+        notes.push(format!(
+            "note: no {PCE_FILE} written: the PCE is over the germ of dependent or transformed inputs, which surrogate files do not describe"
+        ));
+    }
+    let surrogate = if native {
+        trajectory_surrogate(system, &solution)?
+    } else {
+        None
+    };
+    match surrogate {
         Some(surrogate) => files.extend(write_surrogate_outputs(
             out_dir.path(),
             &surrogate,
             &results,
             request.as_ref(),
         )?),
-        None => notes.push(format!(
+        None if native => notes.push(format!(
             "note: Monte Carlo has no PCE: no {PCE_FILE} written (use --method galerkin or collocation for a surrogate)"
         )),
+        None => {}
     }
     let written = out_dir.commit(&files)?;
     for note in notes {
