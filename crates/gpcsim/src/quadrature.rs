@@ -30,6 +30,9 @@
 //! G. H. Golub, J. H. Welsch, *Calculation of Gauss quadrature rules*, Math. Comp. 23 (1969)
 //! 221–230; W. Gautschi, *Orthogonal Polynomials: Computation and Approximation*, §3.1.1.
 
+pub mod adaptive;
+pub mod genz;
+pub mod nested;
 pub mod smolyak;
 
 use crate::basis::Count;

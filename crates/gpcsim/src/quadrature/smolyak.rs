@@ -20,6 +20,7 @@
 //! (1998) 209–232; E. Novak, K. Ritter, *Simple cubature formulas with high polynomial
 //! exactness*, Constr. Approx. 15 (1999) 499–522.
 
+use super::nested::{Rule1d, RuleKind, SparseGridError, rule_1d};
 use super::{GaussRule, QuadratureError, TensorRule};
 use crate::basis::{Count, binomial as binomial_count};
 use crate::family::Family;
@@ -225,6 +226,232 @@ pub fn smolyak_rule(
         }
     }
     Ok(rule)
+}
+
+/// Upper bound on the nodes of the isotropic Smolyak grid of `kind` (before merging):
+/// `Σ Π m(lᵢ)` over the combination's multi-indices, by convolution over the dimensions;
+/// saturates at `u128::MAX`.
+///
+/// ```
+/// use gpcsim::quadrature::{nested::RuleKind, smolyak::{nested_size_bound, smolyak_size_bound}};
+/// assert_eq!(nested_size_bound(RuleKind::Gauss, 6, 2), smolyak_size_bound(6, 2));
+/// // 1-D level 3 of Clenshaw–Curtis is the 9-point rule.
+/// assert_eq!(nested_size_bound(RuleKind::ClenshawCurtis, 1, 3), 9);
+/// ```
+pub fn nested_size_bound(kind: RuleKind, dims: usize, level: usize) -> u128 {
+    if dims == 0 {
+        return 1;
+    }
+    let q = dims + level;
+    let low = dims.max((q + 1).saturating_sub(dims));
+    // ways[s] = Σ Π m(lᵢ) over l ≥ 1 of the dimensions so far with |l| = s.
+    let mut ways = vec![0u128; q + 1];
+    ways[0] = 1;
+    for _ in 0..dims {
+        let mut next = vec![0u128; q + 1];
+        for (s, &w) in ways.iter().enumerate() {
+            if w == 0 {
+                continue;
+            }
+            for l in 1..=q - s {
+                let m = kind.points(l) as u128;
+                next[s + l] = next[s + l].saturating_add(w.saturating_mul(m));
+            }
+        }
+        ways = next;
+    }
+    ways[low..=q]
+        .iter()
+        .fold(0u128, |acc, &w| acc.saturating_add(w))
+}
+
+/// The multi-indices `l ≥ 1` and coefficients `(−1)^(q−|l|) C(d−1, q−|l|)` of the isotropic
+/// combination technique of grid level `level` in `dims` dimensions (see the module).
+pub fn isotropic_terms(dims: usize, level: usize) -> Vec<(Vec<usize>, f64)> {
+    let q = dims + level;
+    let low = dims.max((q + 1).saturating_sub(dims));
+    let mut terms = Vec::new();
+    let mut l = vec![1usize; dims];
+    loop {
+        let norm: usize = l.iter().sum();
+        if (low..=q).contains(&norm) {
+            let j = q - norm;
+            let sign = if j.is_multiple_of(2) { 1.0 } else { -1.0 };
+            terms.push((l.clone(), sign * binomial(dims - 1, j)));
+        }
+        let mut finished = true;
+        for i in (0..dims).rev() {
+            l[i] += 1;
+            if l.iter().sum::<usize>() <= q {
+                finished = false;
+                break;
+            }
+            l[i] = 1;
+        }
+        if finished {
+            break;
+        }
+    }
+    terms
+}
+
+/// The rule `Σ_l c_l · U^(l₁) ⊗ … ⊗ U^(l_d)` of 1-D rules of `kind` (levels `lᵢ ≥ 1`) over
+/// `families`, nodes with bit-identical coordinates merged by adding their weights, nodes whose
+/// weights cancel exactly dropped. Refuses more than `limit` tensor nodes before merging.
+///
+/// # Errors
+///
+/// [`SparseGridError::Unsupported`] if `kind` has no rules for a family; those of
+/// [`rule_1d`]; [`QuadratureError::TooLarge`] (as [`SparseGridError::Quadrature`]) above
+/// `limit`.
+pub fn combine(
+    families: &[Family],
+    kind: RuleKind,
+    terms: &[(Vec<usize>, f64)],
+    limit: usize,
+) -> Result<TensorRule, SparseGridError> {
+    let d = families.len();
+    kind.check_families(families)?;
+    let total = terms.iter().fold(0u128, |acc, (l, _)| {
+        let size = l
+            .iter()
+            .fold(1u128, |p, &li| p.saturating_mul(kind.points(li) as u128));
+        acc.saturating_add(size)
+    });
+    if total > limit as u128 {
+        return Err(QuadratureError::TooLarge {
+            points: Count::new(total),
+            limit,
+        }
+        .into());
+    }
+    let top = terms
+        .iter()
+        .flat_map(|(l, _)| l.iter().copied())
+        .max()
+        .unwrap_or(1);
+    let rules: Vec<Vec<Rule1d>> = families
+        .iter()
+        .map(|f| (1..=top).map(|l| rule_1d(kind, f, l)).collect())
+        .collect::<Result<_, _>>()?;
+    let mut index: HashMap<Vec<u64>, usize> = HashMap::new();
+    let mut nodes: Vec<f64> = Vec::new();
+    let mut weights: Vec<f64> = Vec::new();
+    let mut key = vec![0u64; d];
+    let mut point = vec![0.0f64; d];
+    let mut counter = vec![0usize; d];
+    for (l, coefficient) in terms {
+        if *coefficient == 0.0 {
+            continue;
+        }
+        counter.iter_mut().for_each(|c| *c = 0);
+        loop {
+            let mut w = *coefficient;
+            for i in 0..d {
+                let r = &rules[i][l[i] - 1];
+                let x = r.nodes[counter[i]] + 0.0; // -0.0 and 0.0 are the same node
+                point[i] = x;
+                key[i] = x.to_bits();
+                w *= r.weights[counter[i]];
+            }
+            match index.get(&key) {
+                Some(&at) => weights[at] += w,
+                None => {
+                    index.insert(key.clone(), weights.len());
+                    nodes.extend_from_slice(&point);
+                    weights.push(w);
+                }
+            }
+            let mut finished = true;
+            for i in (0..d).rev() {
+                counter[i] += 1;
+                if counter[i] < rules[i][l[i] - 1].len() {
+                    finished = false;
+                    break;
+                }
+                counter[i] = 0;
+            }
+            if finished {
+                break;
+            }
+        }
+    }
+    let mut rule = TensorRule {
+        nodes: Vec::with_capacity(nodes.len()),
+        weights: Vec::with_capacity(weights.len()),
+        dims: d,
+    };
+    for (qn, &w) in weights.iter().enumerate() {
+        if w != 0.0 {
+            rule.nodes.extend_from_slice(&nodes[qn * d..(qn + 1) * d]);
+            rule.weights.push(w);
+        }
+    }
+    Ok(rule)
+}
+
+/// The isotropic Smolyak grid of level `level ≥ 0` on 1-D rules of `kind` (the combination
+/// technique of the module with the family's growth `m(l)`), exact for every polynomial of
+/// total degree [`grid_degree`]. [`RuleKind::Gauss`] gives [`smolyak_rule`]'s grid exactly.
+///
+/// # Errors
+///
+/// [`SparseGridError::LevelTooHigh`] if `level + 1` is beyond the family's last 1-D level;
+/// those of [`combine`] and [`smolyak_rule`].
+///
+/// ```
+/// use gpcsim::family::Family;
+/// use gpcsim::quadrature::{nested::RuleKind, smolyak::sparse_rule};
+/// // Clenshaw–Curtis level 2 in 2-D: 13 nodes (Gauss Smolyak level 2 has 14 before merging).
+/// let cc = sparse_rule(&[Family::Legendre; 2], RuleKind::ClenshawCurtis, 2, 1000).unwrap();
+/// assert_eq!(cc.len(), 13);
+/// let mean_x4: f64 = (0..cc.len()).map(|q| cc.weights[q] * cc.node(q)[0].powi(4)).sum();
+/// assert!((mean_x4 - 0.2).abs() < 1e-15); // E[ξ⁴] = 1/5 for U(−1, 1)
+/// ```
+pub fn sparse_rule(
+    families: &[Family],
+    kind: RuleKind,
+    level: usize,
+    limit: usize,
+) -> Result<TensorRule, SparseGridError> {
+    kind.check_families(families)?;
+    if kind == RuleKind::Gauss {
+        return Ok(smolyak_rule(families, level, limit)?);
+    }
+    if level + 1 > kind.max_level() {
+        return Err(SparseGridError::LevelTooHigh {
+            rule: kind,
+            level: level + 1,
+            max: kind.max_level(),
+        });
+    }
+    let d = families.len();
+    if d == 0 {
+        return Ok(TensorRule {
+            nodes: Vec::new(),
+            weights: vec![1.0],
+            dims: 0,
+        });
+    }
+    let bound = nested_size_bound(kind, d, level);
+    if bound > limit as u128 {
+        return Err(QuadratureError::TooLarge {
+            points: Count::new(bound),
+            limit,
+        }
+        .into());
+    }
+    combine(families, kind, &isotropic_terms(d, level), limit)
+}
+
+/// Total polynomial degree the isotropic grid of `kind` and level `level` integrates exactly:
+/// `2ℓ + 1` for Gauss, Clenshaw–Curtis, Fejér and Genz–Keister (their 1-D levels are exact to
+/// degree ≥ 2l − 1; Novak & Ritter 1999), `ℓ` for Leja (1-D degree l − 1).
+pub fn grid_degree(kind: RuleKind, level: usize) -> usize {
+    match kind {
+        RuleKind::Leja => level,
+        _ => 2 * level + 1,
+    }
 }
 
 #[cfg(test)]
