@@ -28,6 +28,13 @@
 //! ℓ ≥ p the projection of an output of total degree ≤ p is exact; otherwise it is
 //! approximate (aliasing, and the negative weights can amplify it).
 //!
+//! **Sparse** grid on another 1-D rule family ([`crate::quadrature::nested`]: Clenshaw–Curtis,
+//! Fejér, Genz–Keister, Leja): the same combination technique with the family's growth, nodes
+//! shared between levels merged; exact to total degree 2ℓ + 1 (Leja: ℓ), so the projection of
+//! degree p is exact from level p (Leja: 2p) on, and refused below unless forced, as for Gauss
+//! Smolyak. [`Grid::Smolyak`] stays the default sparse grid; dimension-adaptive grids
+//! ([`crate::quadrature::adaptive`]) are a library function, not yet a collocation grid.
+//!
 //! Grids whose node count (an upper bound for Smolyak, before merging) exceeds
 //! [`Collocation::NODE_LIMIT`] are refused before anything is built.
 //!
@@ -57,7 +64,10 @@ use crate::basis::{Basis, BasisError};
 use crate::family::Family;
 use crate::integrate::{Diverged, Run, SolverSettings};
 use crate::pce::{BasisEvaluator, PceTrajectory};
-use crate::quadrature::smolyak::{smolyak_rule, smolyak_size_count};
+use crate::quadrature::nested::{RuleKind, SparseGridError};
+use crate::quadrature::smolyak::{
+    grid_degree, nested_size_bound, smolyak_rule, smolyak_size_count, sparse_rule,
+};
 use crate::quadrature::{GaussRule, QuadratureError, TensorRule};
 use crate::simulate::{BatchPlan, BatchSimulator, SimulateError};
 use crate::system::Problem;
@@ -80,6 +90,13 @@ pub enum Grid {
         /// The grid level `ℓ`.
         level: usize,
     },
+    /// Smolyak combination of 1-D rules of `rule`'s family and growth, grid level `level`.
+    Sparse {
+        /// The 1-D rule family.
+        rule: RuleKind,
+        /// The grid level `ℓ`.
+        level: usize,
+    },
 }
 
 impl std::fmt::Display for Grid {
@@ -91,6 +108,9 @@ impl std::fmt::Display for Grid {
                 if *points_per_dim == 1 { "" } else { "s" }
             ),
             Grid::Smolyak { level } => write!(f, "Smolyak grid of level {level}"),
+            Grid::Sparse { rule, level } => {
+                write!(f, "Smolyak grid of level {level} on {rule} rules")
+            }
         }
     }
 }
@@ -109,7 +129,7 @@ pub enum CollocationError {
     #[error(
         "the {grid} over {dims} input{} has {}{estimated} nodes, above the limit of {limit}",
         if *dims == 1 { "" } else { "s" },
-        if matches!(grid, Grid::Smolyak { .. }) { "at most " } else { "" }
+        if matches!(grid, Grid::Smolyak { .. } | Grid::Sparse { .. }) { "at most " } else { "" }
     )]
     TooManyNodes {
         /// The grid asked for.
@@ -127,6 +147,24 @@ pub enum CollocationError {
     /// A quadrature rule could not be built.
     #[error(transparent)]
     Quadrature(#[from] QuadratureError),
+    /// A sparse grid on a nested rule family could not be built (e.g. Clenshaw–Curtis for a
+    /// normal input).
+    #[error(transparent)]
+    SparseGrid(#[from] SparseGridError),
+    /// A sparse grid level too low for the degree.
+    #[error(
+        "a Smolyak grid of level {level} on {rule} rules cannot project degree {degree} exactly: it needs level {needed} or more"
+    )]
+    SparseLevelTooLow {
+        /// The rule family.
+        rule: RuleKind,
+        /// The level asked for.
+        level: usize,
+        /// The degree.
+        degree: usize,
+        /// The least level that works.
+        needed: usize,
+    },
     /// The simulator refused a batch.
     #[error(transparent)]
     Simulate(SimulateError),
@@ -230,11 +268,21 @@ impl Collocation {
     /// Whether the grid integrates every product of two degree-`p` basis polynomials exactly,
     /// so that the projection of a degree-`p` polynomial output is exact: `n ≥ p + 1` Gauss
     /// points per input (exact to degree `2n − 1 ≥ 2p + 1`), or a Smolyak level `ℓ ≥ p`
-    /// (exact to total degree `2ℓ + 1`).
+    /// (exact to total degree `2ℓ + 1`), or a sparse grid exact to total degree `≥ 2p`
+    /// ([`grid_degree`]).
     pub fn is_exact_rule(&self) -> bool {
         match self.grid {
             Grid::Tensor { points_per_dim } => points_per_dim > self.degree,
             Grid::Smolyak { level } => level >= self.degree,
+            Grid::Sparse { rule, level } => grid_degree(rule, level) >= 2 * self.degree,
+        }
+    }
+
+    /// Degree `degree` on the Smolyak grid of level `level` over 1-D rules of `rule`, Euler.
+    pub fn sparse(degree: usize, rule: RuleKind, level: usize) -> Self {
+        Self {
+            grid: Grid::Sparse { rule, level },
+            ..Self::new(degree)
         }
     }
 
@@ -247,6 +295,10 @@ impl Collocation {
                 points_per_dim: points_per_dim - 1,
             },
             Grid::Smolyak { level } if level >= 1 => Grid::Smolyak { level: level - 1 },
+            Grid::Sparse { rule, level } if level >= 1 => Grid::Sparse {
+                rule,
+                level: level - 1,
+            },
             _ => return None,
         };
         Some(Collocation {
@@ -276,6 +328,7 @@ impl Collocation {
                 acc.times(Count::new(points_per_dim as u128))
             }),
             Grid::Smolyak { level } => smolyak_size_count(dims, level),
+            Grid::Sparse { rule, level } => Count::new(nested_size_bound(rule, dims, level)),
         }
     }
 
@@ -313,6 +366,9 @@ impl Collocation {
                 Ok(TensorRule::with_limit(&rules, Self::NODE_LIMIT)?)
             }
             Grid::Smolyak { level } => Ok(smolyak_rule(families, level, Self::NODE_LIMIT)?),
+            Grid::Sparse { rule, level } => {
+                Ok(sparse_rule(families, rule, level, Self::NODE_LIMIT)?)
+            }
         }
     }
 
@@ -340,6 +396,14 @@ impl Collocation {
                 Grid::Smolyak { level } => CollocationError::SmolyakLevelTooLow {
                     level,
                     degree: self.degree,
+                },
+                Grid::Sparse { rule, level } => CollocationError::SparseLevelTooLow {
+                    rule,
+                    level,
+                    degree: self.degree,
+                    needed: (0..)
+                        .find(|&l| grid_degree(rule, l) >= 2 * self.degree)
+                        .unwrap_or(0),
                 },
             });
         }

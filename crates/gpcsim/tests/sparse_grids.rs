@@ -374,3 +374,54 @@ fn bad_input_is_refused_with_one_line_errors() {
         Err(SparseGridError::Quadrature(_))
     ));
 }
+
+#[test]
+fn collocation_on_nested_grids() {
+    use gpcsim::collocation::{Collocation, CollocationError};
+    use gpcsim::integrate::SolverSettings;
+    use gpcsim::system::Problem;
+    let settings = SolverSettings::default().with_record_every(1000).unwrap();
+    // E[y(1)] of the Euler solution of dy/dt = −k y, k ~ U(0, 1) (see test_models).
+    let problem = gpcsim::test_models::decay_uniform();
+    let dt: f64 = 1e-3;
+    let exact = (1.0 - (1.0 - dt).powf(1.0 / dt + 1.0)) / (dt * (1.0 / dt + 1.0));
+    for rule in [RuleKind::ClenshawCurtis, RuleKind::Fejer, RuleKind::Leja] {
+        let level = if rule == RuleKind::Leja { 12 } else { 5 };
+        let run = Collocation::sparse(4, rule, level)
+            .with_settings(settings)
+            .run(&problem)
+            .unwrap();
+        let last = run.pce.len() - 1;
+        assert_eq!(run.nodes, rule.points(level + 1));
+        // The 1-D rule of ≥ 12 points resolves (1 − k dt)^1000 (≈ e^(−k)) to 1e-9.
+        assert!((run.pce.mean(last, 0) - exact).abs() < 1e-9, "{rule}");
+    }
+    // Too low a level for the degree is refused, as for Gauss Smolyak.
+    let err = Collocation::sparse(4, RuleKind::ClenshawCurtis, 3)
+        .run(&problem)
+        .unwrap_err();
+    assert!(
+        matches!(err, CollocationError::SparseLevelTooLow { needed: 4, .. }),
+        "{err}"
+    );
+    // A normal input has no Clenshaw–Curtis rule; Genz–Keister works.
+    let normal = Problem::new(gpcsim::test_models::decay_normal(1.0, 1e-2)).unwrap();
+    let err = Collocation::sparse(2, RuleKind::ClenshawCurtis, 3)
+        .run(&normal)
+        .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "the clenshaw-curtis rule is for uniform (Legendre) inputs, not for Hermite"
+    );
+    let gk = Collocation::sparse(2, RuleKind::GenzKeister, 3)
+        .with_settings(SolverSettings::default().with_record_every(200).unwrap())
+        .run(&normal)
+        .unwrap();
+    let gauss = Collocation::tensor(2, 10)
+        .with_settings(SolverSettings::default().with_record_every(200).unwrap())
+        .run(&normal)
+        .unwrap();
+    let last = gk.pce.len() - 1;
+    assert_eq!(gk.nodes, 19);
+    assert!((gk.pce.mean(last, 0) - gauss.pce.mean(last, 0)).abs() < 1e-12);
+}

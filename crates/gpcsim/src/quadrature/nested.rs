@@ -84,7 +84,10 @@ const MAX_LEJA_POINTS: usize = 40;
 const LEJA_CANDIDATES: usize = 20_001;
 
 /// A rule family for sparse grids (see the module).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
 #[non_exhaustive]
 pub enum RuleKind {
     /// Gauss rules of the input's family, `l` points at level `l` (not nested; the default,
