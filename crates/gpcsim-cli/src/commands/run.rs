@@ -6,6 +6,7 @@ use gpcsim::collocation::{Collocation, Grid};
 use gpcsim::estimate::{AutoDegree, Spectral};
 use gpcsim::method::{Checks, Method, MethodInfo, Solution, StochasticGalerkin};
 use gpcsim::montecarlo::{MonteCarlo, Sampling};
+use gpcsim::quadrature::nested::RuleKind;
 use gpcsim::surrogate::stats::MIN_SAMPLES;
 use gpcsim::surrogate::{
     Condition, NamedInput, StatsRequest, SurrogateSource, TrajectorySurrogate,
@@ -50,6 +51,12 @@ pub struct RunArgs {
     /// Collocation: use a Smolyak sparse grid of this level instead of the tensor rule.
     #[arg(long, allow_negative_numbers = true)]
     pub smolyak: Option<i64>,
+    /// Collocation with --smolyak: the 1-D rules of the sparse grid. gauss (default, not
+    /// nested, any input), clenshaw-curtis and fejer (nested, uniform inputs only),
+    /// genz-keister (nested, normal inputs only, levels up to 4), leja (nested weighted Leja
+    /// points, any input; exact to total degree = level, so it needs level 2p).
+    #[arg(long, value_enum, requires = "smolyak")]
+    pub rule: Option<RuleArg>,
     /// Collocation: run a grid below what the degree needs anyway (the result is marked inexact).
     #[arg(long)]
     pub force: bool,
@@ -252,6 +259,33 @@ impl MethodName {
 }
 
 /// Refuses the options that do not apply to the chosen method, and values out of range.
+/// The 1-D rule family of a sparse grid (`--rule`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RuleArg {
+    /// Gauss rules of each input's family, linear growth (today's Smolyak grid).
+    Gauss,
+    /// Clenshaw–Curtis, 1, 3, 5, 9, 17, … points (uniform inputs).
+    ClenshawCurtis,
+    /// Fejér's second rule, 1, 3, 7, 15, … points (uniform inputs).
+    Fejer,
+    /// Genz–Keister, 1, 3, 9, 19, 35 points (normal inputs).
+    GenzKeister,
+    /// Weighted Leja points, one more per level (any input).
+    Leja,
+}
+
+impl RuleArg {
+    fn kind(self) -> RuleKind {
+        match self {
+            RuleArg::Gauss => RuleKind::Gauss,
+            RuleArg::ClenshawCurtis => RuleKind::ClenshawCurtis,
+            RuleArg::Fejer => RuleKind::Fejer,
+            RuleArg::GenzKeister => RuleKind::GenzKeister,
+            RuleArg::Leja => RuleKind::Leja,
+        }
+    }
+}
+
 fn check_options(args: &RunArgs) -> anyhow::Result<()> {
     let method = args.method.name();
     let not_for = |option: &str, applies: &str| {
@@ -337,6 +371,9 @@ fn with_hint(error: gpcsim::method::MethodError) -> anyhow::Error {
         MethodError::Collocation(CollocationError::SmolyakLevelTooLow { degree, .. }) => {
             format!("use --smolyak {degree} or more, or --force to run it marked inexact")
         }
+        MethodError::Collocation(CollocationError::SparseLevelTooLow { needed, .. }) => {
+            format!("use --smolyak {needed} or more, or --force to run it marked inexact")
+        }
         _ => return error.into(),
     };
     anyhow::anyhow!("{error}; {hint}")
@@ -393,11 +430,15 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             format!("Galerkin p={p}"),
         ),
         (MethodName::Collocation, DegreeArg::Fixed(p)) => {
-            let grid = match args.smolyak {
-                Some(level) => Grid::Smolyak {
+            let grid = match (args.smolyak, args.rule.map(RuleArg::kind)) {
+                (Some(level), None | Some(RuleKind::Gauss)) => Grid::Smolyak {
                     level: level as usize,
                 },
-                None => Grid::Tensor {
+                (Some(level), Some(rule)) => Grid::Sparse {
+                    rule,
+                    level: level as usize,
+                },
+                (None, _) => Grid::Tensor {
                     points_per_dim: args.points.map_or(p + 1, |n| n as usize),
                 },
             };
