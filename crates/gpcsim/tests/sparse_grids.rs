@@ -206,7 +206,8 @@ fn exponents(d: usize, degree: usize) -> Vec<Vec<usize>> {
 
 #[test]
 fn nested_smolyak_grids_are_exact_to_their_total_degree() {
-    let cases: [(RuleKind, Family, fn(usize) -> f64); 4] = [
+    type Moment = fn(usize) -> f64;
+    let cases: [(RuleKind, Family, Moment); 4] = [
         (RuleKind::ClenshawCurtis, Family::Legendre, uniform_moment),
         (RuleKind::Fejer, Family::Legendre, uniform_moment),
         (RuleKind::GenzKeister, Family::Hermite, normal_moment),
@@ -255,7 +256,7 @@ fn genz_f(genz: &Genz) -> impl FnMut(&[f64], usize) -> Result<Vec<Vec<f64>>, Inf
 fn adaptive_grid_agrees_with_its_own_rule_and_respects_the_budget() {
     let genz = Genz::new(
         GenzKind::ProductPeak,
-        (0..6).map(|i| 2f64.powi(-(i as i32))).collect(),
+        (0..6).map(|i| 2f64.powi(-i)).collect(),
     );
     let fams = [Family::Legendre; 6];
     let options = AdaptiveOptions::new(1e-8, 20_000).unwrap();
@@ -295,10 +296,7 @@ fn adaptive_grid_agrees_with_its_own_rule_and_respects_the_budget() {
 
 #[test]
 fn genz_targets_on_the_anisotropic_gaussian_in_eight_dimensions() {
-    let genz = Genz::new(
-        GenzKind::Gaussian,
-        (0..8).map(|i| 2f64.powi(-(i as i32))).collect(),
-    );
+    let genz = Genz::new(GenzKind::Gaussian, (0..8).map(|i| 2f64.powi(-i)).collect());
     let row = genz_row(&genz, TARGET, 1_000_000).unwrap();
     let tensor = row.tensor_gauss.unwrap() as f64;
     let gauss = row.gauss_smolyak.unwrap() as f64;

@@ -584,10 +584,10 @@ fn log_density(family: &Family, x: f64) -> f64 {
                 a * (1.0 - x).ln() + b * (1.0 + x).ln()
             } else if (x == 1.0 && a == 0.0) || (x == -1.0 && b == 0.0) {
                 0.0
-            } else if (x == 1.0 && a > 0.0) || (x == -1.0 && b > 0.0) {
-                f64::NEG_INFINITY
             } else {
-                f64::NEG_INFINITY // an infinite density at an end point is not a candidate
+                // A zero density, or an infinite one (negative exponent), at an end point:
+                // not a candidate.
+                f64::NEG_INFINITY
             }
         }
     }
