@@ -10,6 +10,7 @@
 //! | [`DesignKind::Sobol`] | `Samples(N)` | Owen-scrambled Sobol', inverse CDF | none |
 //! | [`DesignKind::Gauss`] | `PointsPerInput(n)` | tensor Gauss rule, n^d nodes | sum to 1 |
 //! | [`DesignKind::Smolyak`] | `Level(ℓ)` | Smolyak sparse grid of Gauss rules | sum to 1 (some < 0) |
+//! | [`DesignKind::NestedSmolyak`] | `Level(ℓ)` | Smolyak grid of a nested rule family | sum to 1 (some < 0) |
 //!
 //! **Latin hypercube.** For each input j an independent random permutation π_j of 0..N and an
 //! independent draw U ~ U(0, 1) (open) per point:
@@ -63,7 +64,10 @@
 
 use crate::basis::Count;
 use crate::distribution::{Distribution, DistributionError};
-use crate::quadrature::smolyak::{smolyak_rule, smolyak_size_count};
+use crate::quadrature::nested::{RuleKind, SparseGridError};
+use crate::quadrature::smolyak::{
+    nested_size_bound, smolyak_rule, smolyak_size_count, sparse_rule,
+};
 use crate::quadrature::{GaussRule, QuadratureError, TensorRule};
 use rand::seq::SliceRandom;
 use rand::{RngExt, SeedableRng};
@@ -92,6 +96,10 @@ pub enum DesignKind {
     Gauss,
     /// Smolyak sparse grid of Gauss rules (weighted).
     Smolyak,
+    /// Smolyak sparse grid of a nested 1-D rule family (weighted;
+    /// [`crate::quadrature::nested`]), grid level ℓ. Adaptive grids need the function and are
+    /// not designs.
+    NestedSmolyak(RuleKind),
 }
 
 impl DesignKind {
@@ -103,12 +111,22 @@ impl DesignKind {
             DesignKind::Sobol => "sobol",
             DesignKind::Gauss => "gauss",
             DesignKind::Smolyak => "smolyak",
+            DesignKind::NestedSmolyak(rule) => match rule {
+                RuleKind::Gauss => "smolyak",
+                RuleKind::ClenshawCurtis => "smolyak-clenshaw-curtis",
+                RuleKind::Fejer => "smolyak-fejer",
+                RuleKind::GenzKeister => "smolyak-genz-keister",
+                _ => "smolyak-leja",
+            },
         }
     }
 
     /// Whether the design carries quadrature weights.
     pub fn is_quadrature(self) -> bool {
-        matches!(self, DesignKind::Gauss | DesignKind::Smolyak)
+        matches!(
+            self,
+            DesignKind::Gauss | DesignKind::Smolyak | DesignKind::NestedSmolyak(_)
+        )
     }
 }
 
@@ -191,6 +209,9 @@ pub enum DesignError {
     /// The quadrature rule could not be built.
     #[error(transparent)]
     Quadrature(#[from] QuadratureError),
+    /// The nested sparse grid could not be built (e.g. Clenshaw–Curtis for a normal input).
+    #[error(transparent)]
+    SparseGrid(#[from] SparseGridError),
     /// An inverse CDF refused its probability (not expected: probabilities are kept inside (0, 1)).
     #[error("input {input}: {source}")]
     InverseCdf {
@@ -261,7 +282,7 @@ pub fn design_size(kind: DesignKind, size: DesignSize, dims: usize) -> Result<Co
     let expected = match kind {
         DesignKind::Random | DesignKind::LatinHypercube | DesignKind::Sobol => "--samples N",
         DesignKind::Gauss => "--points N (points per input)",
-        DesignKind::Smolyak => "--level L",
+        DesignKind::Smolyak | DesignKind::NestedSmolyak(_) => "--level L",
     };
     let count = match (kind, size) {
         (
@@ -272,6 +293,9 @@ pub fn design_size(kind: DesignKind, size: DesignSize, dims: usize) -> Result<Co
             (0..dims).fold(Count::new(1), |acc, _| acc.times(Count::new(n as u128)))
         }
         (DesignKind::Smolyak, DesignSize::Level(l)) => smolyak_size_count(dims, l),
+        (DesignKind::NestedSmolyak(rule), DesignSize::Level(l)) => {
+            Count::new(nested_size_bound(rule, dims, l))
+        }
         _ => {
             return Err(DesignError::WrongSize {
                 kind,
@@ -333,6 +357,10 @@ pub fn generate(
         (DesignKind::Smolyak, DesignSize::Level(level)) => {
             let families: Vec<_> = inputs.iter().map(Distribution::family).collect();
             mapped(inputs, smolyak_rule(&families, level, MAX_VALUES)?)
+        }
+        (DesignKind::NestedSmolyak(rule), DesignSize::Level(level)) => {
+            let families: Vec<_> = inputs.iter().map(Distribution::family).collect();
+            mapped(inputs, sparse_rule(&families, rule, level, MAX_VALUES)?)
         }
         _ => unreachable!("design_size checked the size kind"),
     };

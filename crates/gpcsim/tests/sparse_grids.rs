@@ -423,3 +423,39 @@ fn collocation_on_nested_grids() {
     assert_eq!(gk.nodes, 19);
     assert!((gk.pce.mean(last, 0) - gauss.pce.mean(last, 0)).abs() < 1e-12);
 }
+
+#[test]
+fn nested_sparse_designs() {
+    use gpcsim::design::{DesignError, DesignKind, DesignSize, generate};
+    use gpcsim::distribution::{Distribution, Normal, Uniform};
+    let uniform: Vec<Distribution> = vec![
+        Uniform::new(0.0, 2.0).unwrap().into(),
+        Uniform::new(-1.0, 1.0).unwrap().into(),
+    ];
+    let kind = DesignKind::NestedSmolyak(RuleKind::ClenshawCurtis);
+    let design = generate(&uniform, kind, DesignSize::Level(2), 0).unwrap();
+    assert_eq!(design.len(), 13);
+    let w = design.weights().unwrap();
+    // Exact to total degree 5: E[x₀² x₁²] = (4/3)(1/3) for x₀ ~ U(0, 2), x₁ ~ U(−1, 1).
+    let e: f64 = (0..design.len())
+        .map(|i| w[i] * design.point(i)[0].powi(2) * design.point(i)[1].powi(2))
+        .sum();
+    assert!((e - 4.0 / 9.0).abs() < 1e-14, "{e}");
+    assert_eq!(kind.to_string(), "smolyak-clenshaw-curtis");
+    let normal: Vec<Distribution> = vec![Normal::new(1.0, 0.1).unwrap().into()];
+    assert!(matches!(
+        generate(&normal, kind, DesignSize::Level(2), 0),
+        Err(DesignError::SparseGrid(SparseGridError::Unsupported { .. }))
+    ));
+    let gk = DesignKind::NestedSmolyak(RuleKind::GenzKeister);
+    assert_eq!(
+        generate(&normal, gk, DesignSize::Level(2), 0)
+            .unwrap()
+            .len(),
+        9
+    );
+    assert!(matches!(
+        generate(&normal, gk, DesignSize::Samples(9), 0),
+        Err(DesignError::WrongSize { .. })
+    ));
+}

@@ -3,6 +3,7 @@
 use anyhow::{Context as _, bail};
 use clap::{Args, ValueEnum};
 use gpcsim::design::{self, Design, DesignKind, DesignSize};
+use gpcsim::quadrature::nested::RuleKind;
 use gpcsim_model::inputs::InputSet;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -54,6 +55,14 @@ pub enum DesignName {
     Sobol,
     Gauss,
     Smolyak,
+    /// Smolyak grid of nested Clenshaw–Curtis rules (uniform inputs).
+    SmolyakClenshawCurtis,
+    /// Smolyak grid of nested Fejér rules (uniform inputs).
+    SmolyakFejer,
+    /// Smolyak grid of nested Genz–Keister rules (normal inputs).
+    SmolyakGenzKeister,
+    /// Smolyak grid of nested weighted Leja points (any input).
+    SmolyakLeja,
 }
 
 impl DesignName {
@@ -65,6 +74,12 @@ impl DesignName {
             DesignName::Sobol => DesignKind::Sobol,
             DesignName::Gauss => DesignKind::Gauss,
             DesignName::Smolyak => DesignKind::Smolyak,
+            DesignName::SmolyakClenshawCurtis => {
+                DesignKind::NestedSmolyak(RuleKind::ClenshawCurtis)
+            }
+            DesignName::SmolyakFejer => DesignKind::NestedSmolyak(RuleKind::Fejer),
+            DesignName::SmolyakGenzKeister => DesignKind::NestedSmolyak(RuleKind::GenzKeister),
+            DesignName::SmolyakLeja => DesignKind::NestedSmolyak(RuleKind::Leja),
         }
     }
 }
@@ -78,7 +93,9 @@ impl DesignArgs {
                 (self.samples.map(DesignSize::Samples), "--samples N")
             }
             DesignKind::Gauss => (self.points.map(DesignSize::PointsPerInput), "--points N"),
-            DesignKind::Smolyak => (self.level.map(DesignSize::Level), "--level L"),
+            DesignKind::Smolyak | DesignKind::NestedSmolyak(_) => {
+                (self.level.map(DesignSize::Level), "--level L")
+            }
         };
         let given: Vec<&str> = [
             ("--samples", self.samples.is_some()),
