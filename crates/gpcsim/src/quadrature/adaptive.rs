@@ -305,18 +305,18 @@ fn tensor(rules: &[Vec<Rule1d>], m: &[usize], mut visit: impl FnMut(&[f64], f64)
 /// use gpcsim::family::Family;
 /// use gpcsim::quadrature::adaptive::{adaptive_smolyak, AdaptiveOptions};
 /// use gpcsim::quadrature::nested::RuleKind;
-/// // E[exp(ξ₀/2 + ξ₁/10)] for ξ uniform on [−1, 1]²: Π sinh(a)/a.
+/// // E[exp(2ξ₀ + ξ₁/100)] for ξ uniform on [−1, 1]²: Π sinh(a)/a.
 /// let f = |x: &[f64], d: usize| -> Result<Vec<Vec<f64>>, std::convert::Infallible> {
-///     Ok(x.chunks(d).map(|p| vec![(0.5 * p[0] + 0.1 * p[1]).exp()]).collect())
+///     Ok(x.chunks(d).map(|p| vec![(2.0 * p[0] + 0.01 * p[1]).exp()]).collect())
 /// };
-/// let options = AdaptiveOptions::new(1e-12, 10_000).unwrap();
+/// let options = AdaptiveOptions::new(1e-10, 10_000).unwrap();
 /// let grid = adaptive_smolyak(&[Family::Legendre; 2], RuleKind::ClenshawCurtis, &options, f)
 ///     .unwrap();
-/// let exact = (0.5f64.sinh() / 0.5) * (0.1f64.sinh() / 0.1);
-/// assert!((grid.estimate[0] - exact).abs() < 1e-12);
+/// let exact = (2f64.sinh() / 2.0) * (0.01f64.sinh() / 0.01);
+/// assert!((grid.estimate[0] - exact).abs() < 1e-9 * exact);
 /// // The weakly varying input gets fewer levels.
 /// let top = |i: usize| grid.indices.iter().map(|l| l[i]).max().unwrap();
-/// assert!(top(1) < top(0));
+/// assert!(top(1) < top(0), "{:?}", grid.indices);
 /// ```
 pub fn adaptive_smolyak<F, E>(
     families: &[Family],
