@@ -32,8 +32,11 @@
 //! Fejér, Genz–Keister, Leja): the same combination technique with the family's growth, nodes
 //! shared between levels merged; exact to total degree 2ℓ + 1 (Leja: ℓ), so the projection of
 //! degree p is exact from level p (Leja: 2p) on, and refused below unless forced, as for Gauss
-//! Smolyak. [`Grid::Smolyak`] stays the default sparse grid; dimension-adaptive grids
-//! ([`crate::quadrature::adaptive`]) are a library function, not yet a collocation grid.
+//! Smolyak grid. [`Grid::Smolyak`] stays the default sparse grid. [`Collocation::run_adaptive`]
+//! builds a dimension-adaptive grid ([`crate::quadrature::adaptive`]) while it simulates,
+//! judging each index by the change of every state at every recorded step relative to that
+//! value's largest size over the nodes; its projection is exact only as far as the grid
+//! reached, and its error estimate is returned.
 //!
 //! Grids whose node count (an upper bound for Smolyak, before merging) exceeds
 //! [`Collocation::NODE_LIMIT`] are refused before anything is built.
@@ -64,6 +67,7 @@ use crate::basis::{Basis, BasisError};
 use crate::family::Family;
 use crate::integrate::{Diverged, Run, SolverSettings};
 use crate::pce::{BasisEvaluator, PceTrajectory};
+use crate::quadrature::adaptive::{AdaptiveError, AdaptiveOptions, Stop, adaptive_smolyak};
 use crate::quadrature::nested::{RuleKind, SparseGridError};
 use crate::quadrature::smolyak::{
     grid_degree, nested_size_bound, smolyak_rule, smolyak_size_count, sparse_rule,
@@ -220,6 +224,19 @@ pub struct CollocationResult {
     /// Adds and multiplies per node per time step of the simulation
     /// ([`BatchPlan::flops_per_sample_step`]).
     pub flops_per_node_step: u64,
+}
+
+/// A collocation run on a dimension-adaptive grid ([`Collocation::run_adaptive`]).
+#[derive(Debug, Clone)]
+pub struct AdaptiveCollocation {
+    /// The projection, on the nodes of the final grid.
+    pub result: CollocationResult,
+    /// The adaptive grid's error estimate (sum of the active indices' relative |Δ|).
+    pub error: f64,
+    /// Why the grid stopped.
+    pub stop: Stop,
+    /// Its index set.
+    pub indices: Vec<Vec<usize>>,
 }
 
 /// Nodes per simulated batch; fixed, so that results do not depend on the thread count.
@@ -459,6 +476,119 @@ impl Collocation {
             nodes,
             wall_seconds: start.elapsed().as_secs_f64(),
             flops_per_node_step: plan.flops_per_sample_step(),
+        })
+    }
+
+    /// Projects every state of `problem` onto the basis of degree `self.degree` on a
+    /// dimension-adaptive Smolyak grid of `rule` (see the module), grown until `options`'
+    /// tolerance or budget; `self.grid` is not used. Each index's new nodes are simulated as
+    /// one batch, in a fixed order, so the result does not depend on the thread count.
+    ///
+    /// # Errors
+    ///
+    /// [`CollocationError::NoInputs`], [`CollocationError::Basis`],
+    /// [`CollocationError::SparseGrid`] (e.g. a rule for an unsupported input),
+    /// [`CollocationError::Diverged`] and [`CollocationError::Simulate`] as [`Collocation::run`].
+    pub fn run_adaptive(
+        &self,
+        problem: &Problem,
+        rule: RuleKind,
+        options: &AdaptiveOptions,
+    ) -> Result<AdaptiveCollocation, CollocationError> {
+        let start = Instant::now();
+        let system = problem.system();
+        let plan = BatchPlan::new(problem, self.settings);
+        let dims = system.inputs.len();
+        if dims == 0 {
+            return Err(CollocationError::NoInputs);
+        }
+        let families: Vec<Family> = system
+            .inputs
+            .iter()
+            .map(|i| i.distribution.family())
+            .collect();
+        let basis = Arc::new(Basis::total_degree(dims, self.degree)?);
+        let n = plan.states();
+        let recorded = plan.recorded_len();
+        let mut simulated = 0usize;
+        // Values of a node: state s at recorded step r at r·n + s.
+        let f = |xi: &[f64], d: usize| -> Result<Vec<Vec<f64>>, CollocationError> {
+            let lanes = xi.len() / d;
+            let mut inputs = vec![0.0; d * lanes];
+            for l in 0..lanes {
+                for (j, input) in system.inputs.iter().enumerate() {
+                    inputs[j * lanes + l] = input.distribution.from_standard(xi[l * d + j]);
+                }
+            }
+            let mut values = vec![vec![0.0; recorded * n]; lanes];
+            let mut sim = BatchSimulator::new(&plan, lanes);
+            let mut r = 0;
+            let result = sim.run(&plan, &inputs, lanes, &mut |_, _, x| {
+                for (l, v) in values.iter_mut().enumerate() {
+                    for s in 0..n {
+                        v[r * n + s] = x[s * lanes + l];
+                    }
+                }
+                r += 1;
+            });
+            let first = simulated;
+            simulated += lanes;
+            match result {
+                Ok(()) => Ok(values),
+                Err(SimulateError::Diverged(e)) => {
+                    let (lane, inputs) = crate::simulate::diverged_lane(&e, system, &inputs, lanes);
+                    Err(e
+                        .in_run(Run::Node {
+                            node: first + lane,
+                            inputs,
+                        })
+                        .into())
+                }
+                Err(e) => Err(CollocationError::Simulate(e)),
+            }
+        };
+        let grid = adaptive_smolyak(&families, rule, options, f).map_err(|e| match e {
+            AdaptiveError::Grid(g) => CollocationError::SparseGrid(g),
+            AdaptiveError::Function(f) => f,
+        })?;
+        let m = basis.len();
+        let evaluator = BasisEvaluator::new(&basis, &families);
+        let mut scratch = evaluator.scratch();
+        let mut phi = vec![0.0; m];
+        let mut total = vec![0.0; recorded * n * m];
+        for q in 0..grid.rule.len() {
+            evaluator.eval_into(grid.rule.node(q), &mut scratch, &mut phi);
+            let w = grid.rule.weights[q];
+            for r in 0..recorded {
+                for s in 0..n {
+                    let y = w * grid.values[q][r * n + s];
+                    let block = &mut total[(r * n + s) * m..(r * n + s + 1) * m];
+                    for (c, p) in block.iter_mut().zip(&phi) {
+                        *c += y * p;
+                    }
+                }
+            }
+        }
+        let mut pce = PceTrajectory::with_capacity(basis.clone(), families, n, recorded);
+        let time = plan.grid();
+        for (r, k) in self
+            .settings
+            .recorded_steps(time.steps())
+            .into_iter()
+            .enumerate()
+        {
+            pce.push(time.time(k), &total[r * n * m..(r + 1) * n * m]);
+        }
+        Ok(AdaptiveCollocation {
+            result: CollocationResult {
+                pce,
+                nodes: grid.evaluations,
+                wall_seconds: start.elapsed().as_secs_f64(),
+                flops_per_node_step: plan.flops_per_sample_step(),
+            },
+            error: grid.error,
+            stop: grid.stop,
+            indices: grid.indices,
         })
     }
 

@@ -459,3 +459,43 @@ fn nested_sparse_designs() {
         Err(DesignError::WrongSize { .. })
     ));
 }
+
+#[test]
+fn adaptive_collocation_of_an_ode_model() {
+    use gpcsim::collocation::Collocation;
+    use gpcsim::integrate::SolverSettings;
+    use gpcsim::system::Problem;
+    let settings = SolverSettings::default().with_record_every(1000).unwrap();
+    let problem = gpcsim::test_models::decay_uniform();
+    let dt: f64 = 1e-3;
+    let exact = (1.0 - (1.0 - dt).powf(1.0 / dt + 1.0)) / (dt * (1.0 / dt + 1.0));
+    let options = AdaptiveOptions::new(1e-11, 200).unwrap();
+    let run = Collocation::new(4)
+        .with_settings(settings)
+        .run_adaptive(&problem, RuleKind::ClenshawCurtis, &options)
+        .unwrap();
+    assert_eq!(run.stop, Stop::Converged);
+    let last = run.result.pce.len() - 1;
+    assert!((run.result.pce.mean(last, 0) - exact).abs() < 1e-9);
+    // Normal input on Genz–Keister against a 10-point tensor Gauss–Hermite projection.
+    let normal = Problem::new(gpcsim::test_models::decay_normal(1.0, 1e-2)).unwrap();
+    let settings = SolverSettings::default().with_record_every(200).unwrap();
+    let options = AdaptiveOptions::new(1e-12, 100).unwrap();
+    let gk = Collocation::new(2)
+        .with_settings(settings)
+        .run_adaptive(&normal, RuleKind::GenzKeister, &options)
+        .unwrap();
+    let gauss = Collocation::tensor(2, 19)
+        .with_settings(settings)
+        .run(&normal)
+        .unwrap();
+    let last = gk.result.pce.len() - 1;
+    assert!((gk.result.pce.mean(last, 0) - gauss.pce.mean(last, 0)).abs() < 1e-12);
+    assert!(gk.result.nodes <= 35);
+    // A budget of 3 stops before the 5-point level.
+    let tight = AdaptiveOptions::new(1e-12, 3).unwrap();
+    let cut = Collocation::new(2)
+        .run_adaptive(&problem, RuleKind::ClenshawCurtis, &tight)
+        .unwrap();
+    assert_eq!((cut.stop, cut.result.nodes), (Stop::Budget, 3));
+}
