@@ -28,6 +28,16 @@
 //! ℓ ≥ p the projection of an output of total degree ≤ p is exact; otherwise it is
 //! approximate (aliasing, and the negative weights can amplify it).
 //!
+//! **Sparse** grid on another 1-D rule family ([`crate::quadrature::nested`]: Clenshaw–Curtis,
+//! Fejér, Genz–Keister, Leja): the same combination technique with the family's growth, nodes
+//! shared between levels merged; exact to total degree 2ℓ + 1 (Leja: ℓ), so the projection of
+//! degree p is exact from level p (Leja: 2p) on, and refused below unless forced, as for Gauss
+//! Smolyak grid. [`Grid::Smolyak`] stays the default sparse grid. [`Collocation::run_adaptive`]
+//! builds a dimension-adaptive grid ([`crate::quadrature::adaptive`]) while it simulates,
+//! judging each index by the change of every state at every recorded step relative to that
+//! value's largest size over the nodes; its projection is exact only as far as the grid
+//! reached, and its error estimate is returned.
+//!
 //! Grids whose node count (an upper bound for Smolyak, before merging) exceeds
 //! [`Collocation::NODE_LIMIT`] are refused before anything is built.
 //!
@@ -57,7 +67,11 @@ use crate::basis::{Basis, BasisError};
 use crate::family::Family;
 use crate::integrate::{Diverged, Run, SolverSettings};
 use crate::pce::{BasisEvaluator, PceTrajectory};
-use crate::quadrature::smolyak::{smolyak_rule, smolyak_size_count};
+use crate::quadrature::adaptive::{AdaptiveError, AdaptiveOptions, Stop, adaptive_smolyak};
+use crate::quadrature::nested::{RuleKind, SparseGridError};
+use crate::quadrature::smolyak::{
+    grid_degree, nested_size_bound, smolyak_rule, smolyak_size_count, sparse_rule,
+};
 use crate::quadrature::{GaussRule, QuadratureError, TensorRule};
 use crate::simulate::{BatchPlan, BatchSimulator, SimulateError};
 use crate::system::Problem;
@@ -80,6 +94,13 @@ pub enum Grid {
         /// The grid level `ℓ`.
         level: usize,
     },
+    /// Smolyak combination of 1-D rules of `rule`'s family and growth, grid level `level`.
+    Sparse {
+        /// The 1-D rule family.
+        rule: RuleKind,
+        /// The grid level `ℓ`.
+        level: usize,
+    },
 }
 
 impl std::fmt::Display for Grid {
@@ -91,6 +112,9 @@ impl std::fmt::Display for Grid {
                 if *points_per_dim == 1 { "" } else { "s" }
             ),
             Grid::Smolyak { level } => write!(f, "Smolyak grid of level {level}"),
+            Grid::Sparse { rule, level } => {
+                write!(f, "Smolyak grid of level {level} on {rule} rules")
+            }
         }
     }
 }
@@ -109,7 +133,7 @@ pub enum CollocationError {
     #[error(
         "the {grid} over {dims} input{} has {}{estimated} nodes, above the limit of {limit}",
         if *dims == 1 { "" } else { "s" },
-        if matches!(grid, Grid::Smolyak { .. }) { "at most " } else { "" }
+        if matches!(grid, Grid::Smolyak { .. } | Grid::Sparse { .. }) { "at most " } else { "" }
     )]
     TooManyNodes {
         /// The grid asked for.
@@ -127,6 +151,24 @@ pub enum CollocationError {
     /// A quadrature rule could not be built.
     #[error(transparent)]
     Quadrature(#[from] QuadratureError),
+    /// A sparse grid on a nested rule family could not be built (e.g. Clenshaw–Curtis for a
+    /// normal input).
+    #[error(transparent)]
+    SparseGrid(#[from] SparseGridError),
+    /// A sparse grid level too low for the degree.
+    #[error(
+        "a Smolyak grid of level {level} on {rule} rules cannot project degree {degree} exactly: it needs level {needed} or more"
+    )]
+    SparseLevelTooLow {
+        /// The rule family.
+        rule: RuleKind,
+        /// The level asked for.
+        level: usize,
+        /// The degree.
+        degree: usize,
+        /// The least level that works.
+        needed: usize,
+    },
     /// The simulator refused a batch.
     #[error(transparent)]
     Simulate(SimulateError),
@@ -184,6 +226,19 @@ pub struct CollocationResult {
     pub flops_per_node_step: u64,
 }
 
+/// A collocation run on a dimension-adaptive grid ([`Collocation::run_adaptive`]).
+#[derive(Debug, Clone)]
+pub struct AdaptiveCollocation {
+    /// The projection, on the nodes of the final grid.
+    pub result: CollocationResult,
+    /// The adaptive grid's error estimate (sum of the active indices' relative |Δ|).
+    pub error: f64,
+    /// Why the grid stopped.
+    pub stop: Stop,
+    /// Its index set.
+    pub indices: Vec<Vec<usize>>,
+}
+
 /// Nodes per simulated batch; fixed, so that results do not depend on the thread count.
 const CHUNK: usize = 64;
 
@@ -230,11 +285,21 @@ impl Collocation {
     /// Whether the grid integrates every product of two degree-`p` basis polynomials exactly,
     /// so that the projection of a degree-`p` polynomial output is exact: `n ≥ p + 1` Gauss
     /// points per input (exact to degree `2n − 1 ≥ 2p + 1`), or a Smolyak level `ℓ ≥ p`
-    /// (exact to total degree `2ℓ + 1`).
+    /// (exact to total degree `2ℓ + 1`), or a sparse grid exact to total degree `≥ 2p`
+    /// ([`grid_degree`]).
     pub fn is_exact_rule(&self) -> bool {
         match self.grid {
             Grid::Tensor { points_per_dim } => points_per_dim > self.degree,
             Grid::Smolyak { level } => level >= self.degree,
+            Grid::Sparse { rule, level } => grid_degree(rule, level) >= 2 * self.degree,
+        }
+    }
+
+    /// Degree `degree` on the Smolyak grid of level `level` over 1-D rules of `rule`, Euler.
+    pub fn sparse(degree: usize, rule: RuleKind, level: usize) -> Self {
+        Self {
+            grid: Grid::Sparse { rule, level },
+            ..Self::new(degree)
         }
     }
 
@@ -247,6 +312,10 @@ impl Collocation {
                 points_per_dim: points_per_dim - 1,
             },
             Grid::Smolyak { level } if level >= 1 => Grid::Smolyak { level: level - 1 },
+            Grid::Sparse { rule, level } if level >= 1 => Grid::Sparse {
+                rule,
+                level: level - 1,
+            },
             _ => return None,
         };
         Some(Collocation {
@@ -276,6 +345,7 @@ impl Collocation {
                 acc.times(Count::new(points_per_dim as u128))
             }),
             Grid::Smolyak { level } => smolyak_size_count(dims, level),
+            Grid::Sparse { rule, level } => Count::new(nested_size_bound(rule, dims, level)),
         }
     }
 
@@ -313,6 +383,9 @@ impl Collocation {
                 Ok(TensorRule::with_limit(&rules, Self::NODE_LIMIT)?)
             }
             Grid::Smolyak { level } => Ok(smolyak_rule(families, level, Self::NODE_LIMIT)?),
+            Grid::Sparse { rule, level } => {
+                Ok(sparse_rule(families, rule, level, Self::NODE_LIMIT)?)
+            }
         }
     }
 
@@ -340,6 +413,14 @@ impl Collocation {
                 Grid::Smolyak { level } => CollocationError::SmolyakLevelTooLow {
                     level,
                     degree: self.degree,
+                },
+                Grid::Sparse { rule, level } => CollocationError::SparseLevelTooLow {
+                    rule,
+                    level,
+                    degree: self.degree,
+                    needed: (0..)
+                        .find(|&l| grid_degree(rule, l) >= 2 * self.degree)
+                        .unwrap_or(0),
                 },
             });
         }
@@ -392,6 +473,119 @@ impl Collocation {
             nodes,
             wall_seconds: start.elapsed().as_secs_f64(),
             flops_per_node_step: plan.flops_per_sample_step(),
+        })
+    }
+
+    /// Projects every state of `problem` onto the basis of degree `self.degree` on a
+    /// dimension-adaptive Smolyak grid of `rule` (see the module), grown until `options`'
+    /// tolerance or budget; `self.grid` is not used. Each index's new nodes are simulated as
+    /// one batch, in a fixed order, so the result does not depend on the thread count.
+    ///
+    /// # Errors
+    ///
+    /// [`CollocationError::NoInputs`], [`CollocationError::Basis`],
+    /// [`CollocationError::SparseGrid`] (e.g. a rule for an unsupported input),
+    /// [`CollocationError::Diverged`] and [`CollocationError::Simulate`] as [`Collocation::run`].
+    pub fn run_adaptive(
+        &self,
+        problem: &Problem,
+        rule: RuleKind,
+        options: &AdaptiveOptions,
+    ) -> Result<AdaptiveCollocation, CollocationError> {
+        let start = Instant::now();
+        let system = problem.system();
+        let plan = BatchPlan::new(problem, self.settings);
+        let dims = system.inputs.len();
+        if dims == 0 {
+            return Err(CollocationError::NoInputs);
+        }
+        let families: Vec<Family> = system
+            .inputs
+            .iter()
+            .map(|i| i.distribution.family())
+            .collect();
+        let basis = Arc::new(Basis::total_degree(dims, self.degree)?);
+        let n = plan.states();
+        let recorded = plan.recorded_len();
+        let mut simulated = 0usize;
+        // Values of a node: state s at recorded step r at r·n + s.
+        let f = |xi: &[f64], d: usize| -> Result<Vec<Vec<f64>>, CollocationError> {
+            let lanes = xi.len() / d;
+            let mut inputs = vec![0.0; d * lanes];
+            for l in 0..lanes {
+                for (j, input) in system.inputs.iter().enumerate() {
+                    inputs[j * lanes + l] = input.distribution.from_standard(xi[l * d + j]);
+                }
+            }
+            let mut values = vec![vec![0.0; recorded * n]; lanes];
+            let mut sim = BatchSimulator::new(&plan, lanes);
+            let mut r = 0;
+            let result = sim.run(&plan, &inputs, lanes, &mut |_, _, x| {
+                for (l, v) in values.iter_mut().enumerate() {
+                    for s in 0..n {
+                        v[r * n + s] = x[s * lanes + l];
+                    }
+                }
+                r += 1;
+            });
+            let first = simulated;
+            simulated += lanes;
+            match result {
+                Ok(()) => Ok(values),
+                Err(SimulateError::Diverged(e)) => {
+                    let (lane, inputs) = crate::simulate::diverged_lane(&e, system, &inputs, lanes);
+                    Err(e
+                        .in_run(Run::Node {
+                            node: first + lane,
+                            inputs,
+                        })
+                        .into())
+                }
+                Err(e) => Err(CollocationError::Simulate(e)),
+            }
+        };
+        let grid = adaptive_smolyak(&families, rule, options, f).map_err(|e| match e {
+            AdaptiveError::Grid(g) => CollocationError::SparseGrid(g),
+            AdaptiveError::Function(f) => f,
+        })?;
+        let m = basis.len();
+        let evaluator = BasisEvaluator::new(&basis, &families);
+        let mut scratch = evaluator.scratch();
+        let mut phi = vec![0.0; m];
+        let mut total = vec![0.0; recorded * n * m];
+        for q in 0..grid.rule.len() {
+            evaluator.eval_into(grid.rule.node(q), &mut scratch, &mut phi);
+            let w = grid.rule.weights[q];
+            for r in 0..recorded {
+                for s in 0..n {
+                    let y = w * grid.values[q][r * n + s];
+                    let block = &mut total[(r * n + s) * m..(r * n + s + 1) * m];
+                    for (c, p) in block.iter_mut().zip(&phi) {
+                        *c += y * p;
+                    }
+                }
+            }
+        }
+        let mut pce = PceTrajectory::with_capacity(basis.clone(), families, n, recorded);
+        let time = plan.grid();
+        for (r, k) in self
+            .settings
+            .recorded_steps(time.steps())
+            .into_iter()
+            .enumerate()
+        {
+            pce.push(time.time(k), &total[r * n * m..(r + 1) * n * m]);
+        }
+        Ok(AdaptiveCollocation {
+            result: CollocationResult {
+                pce,
+                nodes: grid.evaluations,
+                wall_seconds: start.elapsed().as_secs_f64(),
+                flops_per_node_step: plan.flops_per_sample_step(),
+            },
+            error: grid.error,
+            stop: grid.stop,
+            indices: grid.indices,
         })
     }
 
