@@ -21,11 +21,43 @@
 //! assert_eq!((d.mean(), d.variance()), (6.0, 18.0)); // k θ, k θ²
 //! ```
 //!
+//! Beyond the Askey scheme (arbitrary polynomial chaos, aPC): [`LogNormal`],
+//! [`TruncatedNormal`], [`Weibull`] and [`Triangular`] inputs are standardised,
+//! x = mean + std · z, and their family is [`Family::Custom`]: the orthogonal polynomials of the
+//! law of z, whose recurrence is computed from a high-accuracy discretisation of the measure
+//! (see each type and [`crate::family::custom`]). The input is affine in its germ z, so
+//! Galerkin projections stay exact. [`Exponential`] is Gamma(1, 1/λ), Laguerre with α = 0.
+//!
+//! | distribution | family | accurate Gauss points (= highest degree) |
+//! |---|---|---|
+//! | LogNormal(μ, σ), 0 < σ ≤ 2 | custom | [`LogNormal::max_points`]: ⌊8/σ⌋ within 3..=30 |
+//! | TruncatedNormal(μ, σ, l, h) | custom | 50 |
+//! | Exponential(λ) | Laguerre(0) | 2000 |
+//! | Weibull(k, λ), 0.5 ≤ k ≤ 100 | custom | [`Weibull::max_points`]: ⌊15 k⌋ within 3..=30 |
+//! | Triangular(l, c, h) | custom | 60 |
+//!
+//! Rules of more points are refused ([`crate::family::FamilyError::TooManyPoints`]).
+//!
 //! ## Reference
 //! D. Xiu, G. E. Karniadakis, *The Wiener–Askey polynomial chaos for stochastic differential
-//! equations*, SIAM J. Sci. Comput. 24 (2002) 619–644.
+//! equations*, SIAM J. Sci. Comput. 24 (2002) 619–644; S. Oladyshkin, W. Nowak, *Data-driven
+//! uncertainty quantification using the arbitrary polynomial chaos expansion*, Reliab. Eng.
+//! Syst. Saf. 106 (2012) 179–190.
 
-use crate::family::Family;
+mod discretise;
+mod exponential;
+mod lognormal;
+mod triangular;
+mod truncated_normal;
+mod weibull;
+
+pub use exponential::Exponential;
+pub use lognormal::LogNormal;
+pub use triangular::Triangular;
+pub use truncated_normal::TruncatedNormal;
+pub use weibull::Weibull;
+
+use crate::family::{Family, FamilyError};
 use rand::Rng;
 use rand_distr::Distribution as _;
 use statrs::distribution::{Continuous, ContinuousCDF};
@@ -102,6 +134,76 @@ pub enum DistributionError {
         /// The value given.
         value: f64,
     },
+    /// The σ of a lognormal distribution is ≤ 0.
+    #[error("lognormal sigma must be > 0, got {sigma}")]
+    NonPositiveSigma {
+        /// The σ given.
+        sigma: f64,
+    },
+    /// The σ of a lognormal distribution is so large that too few of its moments are usable.
+    #[error(
+        "lognormal sigma must be at most {max} (its moments grow as exp(k^2 sigma^2 / 2)), got {sigma}"
+    )]
+    SigmaTooLarge {
+        /// The σ given.
+        sigma: f64,
+        /// The largest accepted, [`LogNormal::MAX_SIGMA`].
+        max: f64,
+    },
+    /// A truncated normal keeps no representable probability between its bounds.
+    #[error(
+        "truncation to [{low}, {high}] leaves no probability in f64 for normal(mean={mean}, std={std})"
+    )]
+    NoMass {
+        /// The lower bound.
+        low: f64,
+        /// The upper bound.
+        high: f64,
+        /// The mean of the untruncated normal.
+        mean: f64,
+        /// Its standard deviation.
+        std: f64,
+    },
+    /// The rate of an exponential distribution is ≤ 0.
+    #[error("exponential rate must be > 0, got {rate}")]
+    NonPositiveRate {
+        /// The rate given.
+        rate: f64,
+    },
+    /// The shape of a Weibull distribution is ≤ 0.
+    #[error("weibull shape must be > 0, got {shape}")]
+    NonPositiveWeibullShape {
+        /// The shape given.
+        shape: f64,
+    },
+    /// The shape of a Weibull distribution is outside the range where its polynomials are
+    /// accurate.
+    #[error(
+        "weibull shape must lie in [{min}, {max}] (its polynomials lose accuracy outside), got {shape}"
+    )]
+    WeibullShapeOutOfRange {
+        /// The shape given.
+        shape: f64,
+        /// [`Weibull::MIN_SHAPE`].
+        min: f64,
+        /// [`Weibull::MAX_SHAPE`].
+        max: f64,
+    },
+    /// The mode of a triangular distribution is outside `[low, high]`.
+    #[error(
+        "triangular mode must lie in [low, high], got low = {low}, mode = {mode}, high = {high}"
+    )]
+    ModeOutsideInterval {
+        /// The lower end.
+        low: f64,
+        /// The mode.
+        mode: f64,
+        /// The upper end.
+        high: f64,
+    },
+    /// The recurrence of a non-Askey measure could not be computed.
+    #[error("its orthogonal polynomials: {0}")]
+    Family(#[from] FamilyError),
     /// [`Distribution::inverse_cdf`] was given a probability outside `[0, 1]` (or NaN).
     #[error("probability must lie in [0, 1], got {p}")]
     ProbabilityOutOfRange {
@@ -334,6 +436,16 @@ pub enum Distribution {
     Gamma(Gamma),
     /// Beta; standard variable on `[−1, 1]`, Jacobi polynomials.
     Beta(Beta),
+    /// Lognormal; standardised variable, custom family (aPC).
+    LogNormal(LogNormal),
+    /// Truncated normal; standardised variable, custom family (aPC).
+    TruncatedNormal(TruncatedNormal),
+    /// Exponential; standard variable Exp(1), Laguerre polynomials with α = 0.
+    Exponential(Exponential),
+    /// Weibull; standardised variable, custom family (aPC).
+    Weibull(Weibull),
+    /// Triangular; standardised variable, custom family (aPC).
+    Triangular(Triangular),
 }
 
 impl From<Normal> for Distribution {
@@ -356,6 +468,31 @@ impl From<Beta> for Distribution {
         Distribution::Beta(d)
     }
 }
+impl From<LogNormal> for Distribution {
+    fn from(d: LogNormal) -> Self {
+        Distribution::LogNormal(d)
+    }
+}
+impl From<TruncatedNormal> for Distribution {
+    fn from(d: TruncatedNormal) -> Self {
+        Distribution::TruncatedNormal(d)
+    }
+}
+impl From<Exponential> for Distribution {
+    fn from(d: Exponential) -> Self {
+        Distribution::Exponential(d)
+    }
+}
+impl From<Weibull> for Distribution {
+    fn from(d: Weibull) -> Self {
+        Distribution::Weibull(d)
+    }
+}
+impl From<Triangular> for Distribution {
+    fn from(d: Triangular) -> Self {
+        Distribution::Triangular(d)
+    }
+}
 
 impl Distribution {
     /// The Askey family orthogonal with respect to the law of the standard variable: Hermite,
@@ -372,6 +509,11 @@ impl Distribution {
                 a: b.beta - 1.0,
                 b: b.alpha - 1.0,
             },
+            Distribution::LogNormal(d) => d.family(),
+            Distribution::TruncatedNormal(d) => d.family(),
+            Distribution::Exponential(_) => Family::Laguerre { alpha: 0.0 },
+            Distribution::Weibull(d) => d.family(),
+            Distribution::Triangular(d) => d.family(),
         }
     }
 
@@ -382,6 +524,9 @@ impl Distribution {
             Distribution::Uniform(u) => (0.5 * (u.low + u.high), 0.5 * (u.high - u.low)),
             Distribution::Gamma(g) => (0.0, g.scale),
             Distribution::Beta(b) => (0.5 * (b.low + b.high), 0.5 * (b.high - b.low)),
+            Distribution::Exponential(e) => (0.0, 1.0 / e.rate()),
+            // aPC: the standardised variable z = (x − mean)/std.
+            _ => (self.mean(), self.variance().sqrt()),
         }
     }
 
@@ -397,6 +542,25 @@ impl Distribution {
         (x - shift) / scale
     }
 
+    /// The support `(low, high)` in physical units (±∞ where unbounded).
+    ///
+    /// ```
+    /// use gpcsim::distribution::{Distribution, Triangular};
+    /// let d: Distribution = Triangular::new(1.0, 2.0, 5.0).unwrap().into();
+    /// assert_eq!(d.support(), (1.0, 5.0));
+    /// ```
+    pub fn support(&self) -> (f64, f64) {
+        match self {
+            Distribution::Normal(_) => (f64::NEG_INFINITY, f64::INFINITY),
+            Distribution::Uniform(u) => (u.low, u.high),
+            Distribution::Gamma(_) | Distribution::Exponential(_) => (0.0, f64::INFINITY),
+            Distribution::LogNormal(_) | Distribution::Weibull(_) => (0.0, f64::INFINITY),
+            Distribution::Beta(b) => (b.low, b.high),
+            Distribution::TruncatedNormal(d) => (d.low(), d.high()),
+            Distribution::Triangular(d) => (d.low(), d.high()),
+        }
+    }
+
     /// The mean `E[X]`.
     pub fn mean(&self) -> f64 {
         match self {
@@ -404,6 +568,11 @@ impl Distribution {
             Distribution::Uniform(u) => 0.5 * (u.low + u.high),
             Distribution::Gamma(g) => g.shape * g.scale,
             Distribution::Beta(b) => b.low + (b.high - b.low) * b.alpha / (b.alpha + b.beta),
+            Distribution::LogNormal(d) => d.mean(),
+            Distribution::TruncatedNormal(d) => d.mean(),
+            Distribution::Exponential(e) => 1.0 / e.rate(),
+            Distribution::Weibull(d) => d.mean(),
+            Distribution::Triangular(d) => d.mean(),
         }
     }
 
@@ -417,6 +586,11 @@ impl Distribution {
                 let s = b.alpha + b.beta;
                 (b.high - b.low).powi(2) * b.alpha * b.beta / (s * s * (s + 1.0))
             }
+            Distribution::LogNormal(d) => d.variance(),
+            Distribution::TruncatedNormal(d) => d.variance(),
+            Distribution::Exponential(e) => 1.0 / (e.rate() * e.rate()),
+            Distribution::Weibull(d) => d.variance(),
+            Distribution::Triangular(d) => d.variance(),
         }
     }
 
@@ -441,6 +615,11 @@ impl Distribution {
                     0.0
                 }
             }
+            Distribution::LogNormal(d) => d.pdf(x),
+            Distribution::TruncatedNormal(d) => d.pdf(x),
+            Distribution::Exponential(d) => d.pdf(x),
+            Distribution::Weibull(d) => d.pdf(x),
+            Distribution::Triangular(d) => d.pdf(x),
         }
     }
 
@@ -454,6 +633,11 @@ impl Distribution {
                 let y = ((x - b.low) / (b.high - b.low)).clamp(0.0, 1.0);
                 statrs_beta(b).cdf(y)
             }
+            Distribution::LogNormal(d) => d.cdf(x),
+            Distribution::TruncatedNormal(d) => d.cdf(x),
+            Distribution::Exponential(d) => d.cdf(x),
+            Distribution::Weibull(d) => d.cdf(x),
+            Distribution::Triangular(d) => d.cdf(x),
         }
     }
 
@@ -471,6 +655,11 @@ impl Distribution {
             Distribution::Uniform(u) => u.low + p * (u.high - u.low),
             Distribution::Gamma(g) => statrs_gamma(g).inverse_cdf(p),
             Distribution::Beta(b) => b.low + (b.high - b.low) * statrs_beta(b).inverse_cdf(p),
+            Distribution::LogNormal(d) => d.inverse_cdf(p),
+            Distribution::TruncatedNormal(d) => d.inverse_cdf(p),
+            Distribution::Exponential(d) => d.inverse_cdf(p),
+            Distribution::Weibull(d) => d.inverse_cdf(p),
+            Distribution::Triangular(d) => d.inverse_cdf(p),
         })
     }
 
@@ -503,6 +692,11 @@ impl Distribution {
                     .sample(rng);
                 b.low + (b.high - b.low) * y
             }
+            Distribution::LogNormal(d) => d.sample(rng),
+            Distribution::TruncatedNormal(d) => d.sample(rng),
+            Distribution::Exponential(d) => d.sample(rng),
+            Distribution::Weibull(d) => d.sample(rng),
+            Distribution::Triangular(d) => d.sample(rng),
         }
     }
 
@@ -516,8 +710,31 @@ impl Distribution {
                 "beta(alpha={}, beta={}, low={}, high={})",
                 b.alpha, b.beta, b.low, b.high
             ),
+            Distribution::LogNormal(d) => format!("lognormal(mu={}, sigma={})", d.mu(), d.sigma()),
+            Distribution::TruncatedNormal(d) => format!(
+                "truncated_normal(mean={}, std={}, low={}, high={})",
+                d.location(),
+                d.scale(),
+                d.low(),
+                d.high()
+            ),
+            Distribution::Exponential(d) => format!("exponential(rate={})", d.rate()),
+            Distribution::Weibull(d) => {
+                format!("weibull(shape={}, scale={})", d.shape(), d.scale())
+            }
+            Distribution::Triangular(d) => format!(
+                "triangular(low={}, mode={}, high={})",
+                d.low(),
+                d.mode(),
+                d.high()
+            ),
         }
     }
+}
+
+/// Φ⁻¹(p) of N(0, 1), accurate in both tails.
+fn standard_normal_quantile(p: f64) -> f64 {
+    -std::f64::consts::SQRT_2 * statrs::function::erf::erfc_inv(2.0 * p)
 }
 
 fn statrs_normal(n: &Normal) -> statrs::distribution::Normal {

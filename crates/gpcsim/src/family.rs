@@ -35,8 +35,17 @@
 //! assert!((phi[1] - 0.5 * 3f64.sqrt()).abs() < 1e-15);
 //! ```
 //!
+//! A [`Family::Custom`] family is the recurrence of any other measure, computed numerically
+//! and interned ([`custom`], [`stieltjes`]); it is never assumed symmetric, so no structural
+//! zero is claimed for it that its numbers do not prove.
+//!
 //! ## Reference
 //! W. Gautschi, *Orthogonal Polynomials: Computation and Approximation*, Oxford 2004, Table 1.1.
+
+pub mod custom;
+pub mod stieltjes;
+
+pub use custom::CustomId;
 
 /// An Askey family of orthogonal polynomials over its probability measure.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -63,6 +72,9 @@ pub enum Family {
         /// Exponent b of (1 + x), within the range of [`Family::jacobi`].
         b: f64,
     },
+    /// The polynomials of a measure without an Askey family (arbitrary polynomial chaos): its
+    /// recurrence, computed from a discretisation of the measure and interned (see [`custom`]).
+    Custom(CustomId),
 }
 
 /// Why a family's parameters were refused.
@@ -93,6 +105,40 @@ pub enum FamilyError {
         a: f64,
         /// The exponent b given.
         b: f64,
+    },
+    /// A discrete measure has too few points of positive weight for the terms asked, or a
+    /// non-finite node or weight, or a negative weight.
+    #[error(
+        "a discrete measure of {nodes} nodes ({positive} of positive weight, all finite and >= 0 needed) cannot give {terms} recurrence terms"
+    )]
+    DiscreteMeasure {
+        /// Nodes given.
+        nodes: usize,
+        /// Nodes of positive weight.
+        positive: usize,
+        /// Terms asked for.
+        terms: usize,
+    },
+    /// Lanczos and Stieltjes disagree on a recurrence term: the discretisation is unstable.
+    #[error("recurrence term {term}: Lanczos and Stieltjes differ by {difference:e} (relative)")]
+    RecurrenceDisagrees {
+        /// The term k.
+        term: usize,
+        /// The relative difference.
+        difference: f64,
+    },
+    /// A rule of more points (or polynomials of higher degree) than a custom family's
+    /// recurrence table holds accurately.
+    #[error(
+        "{measure}: at most {max} Gauss points (polynomial degree {max}) are accurate for this measure, {points} asked"
+    )]
+    TooManyPoints {
+        /// The measure.
+        measure: String,
+        /// Points (or degree) asked for.
+        points: usize,
+        /// The most the table supports.
+        max: usize,
     },
 }
 
@@ -189,7 +235,7 @@ impl Family {
     /// [`FamilyError::LaguerreAlpha`] or [`FamilyError::JacobiParameters`].
     pub fn validate(&self) -> Result<(), FamilyError> {
         match *self {
-            Family::Hermite | Family::Legendre => Ok(()),
+            Family::Hermite | Family::Legendre | Family::Custom(_) => Ok(()),
             Family::Laguerre { alpha } => {
                 if alpha > -1.0 && alpha <= Self::MAX_LAGUERRE_ALPHA {
                     Ok(())
@@ -215,6 +261,34 @@ impl Family {
             Family::Legendre => "legendre",
             Family::Laguerre { .. } => "laguerre",
             Family::Jacobi { .. } => "jacobi",
+            Family::Custom(_) => "custom",
+        }
+    }
+
+    /// The most Gauss points (and the highest polynomial degree) the family supports: `None`
+    /// (no limit of its own) for the Askey families, the size of its table less one for a
+    /// custom family.
+    pub fn max_points(&self) -> Option<usize> {
+        match self {
+            Family::Custom(id) => Some(id.len() - 1),
+            _ => None,
+        }
+    }
+
+    /// Checks that an `n`-point rule (or polynomials up to degree `n`) are within
+    /// [`Family::max_points`].
+    ///
+    /// # Errors
+    ///
+    /// [`FamilyError::TooManyPoints`].
+    pub fn check_points(&self, n: usize) -> Result<(), FamilyError> {
+        match (self, self.max_points()) {
+            (Family::Custom(id), Some(max)) if n > max => Err(FamilyError::TooManyPoints {
+                measure: id.label().to_string(),
+                points: n,
+                max,
+            }),
+            _ => Ok(()),
         }
     }
 
@@ -223,6 +297,7 @@ impl Family {
         let kf = k as f64;
         match *self {
             Family::Hermite | Family::Legendre => 0.0,
+            Family::Custom(id) => id.alpha(k),
             Family::Laguerre { alpha } => 2.0 * kf + alpha + 1.0,
             Family::Jacobi { a, b } => {
                 if k == 0 {
@@ -248,6 +323,7 @@ impl Family {
         }
         let kf = k as f64;
         match *self {
+            Family::Custom(id) => id.beta(k),
             Family::Hermite => kf,
             Family::Legendre => kf * kf / (4.0 * kf * kf - 1.0),
             Family::Laguerre { alpha } => kf * (kf + alpha),
@@ -279,11 +355,12 @@ impl Family {
     }
 
     /// True when all αₖ = 0 (Hermite, Legendre, and Jacobi with a = b), so that φₖ has the
-    /// parity of k: φₖ(−x) = (−1)ᵏ φₖ(x).
+    /// parity of k: φₖ(−x) = (−1)ᵏ φₖ(x). Never for a custom family: its computed αₖ are
+    /// zero only to rounding, which proves no structural zero.
     pub fn is_symmetric(&self) -> bool {
         match *self {
             Family::Hermite | Family::Legendre => true,
-            Family::Laguerre { .. } => false,
+            Family::Laguerre { .. } | Family::Custom(_) => false,
             Family::Jacobi { a, b } => a == b,
         }
     }
@@ -294,6 +371,7 @@ impl Family {
             Family::Hermite => (f64::NEG_INFINITY, f64::INFINITY),
             Family::Legendre | Family::Jacobi { .. } => (-1.0, 1.0),
             Family::Laguerre { .. } => (0.0, f64::INFINITY),
+            Family::Custom(id) => id.support(),
         }
     }
 
@@ -304,6 +382,7 @@ impl Family {
             Family::Legendre => "U(-1, 1)".to_string(),
             Family::Laguerre { alpha } => format!("Gamma({}, 1)", alpha + 1.0),
             Family::Jacobi { a, b } => format!("(1-x)^{a} (1+x)^{b} on [-1, 1], normalized"),
+            Family::Custom(id) => id.label().to_string(),
         }
     }
 

@@ -272,6 +272,7 @@ impl GaussRule {
             });
         }
         family.validate()?;
+        family.check_points(n)?;
         let rec = family.recurrence(n + 1);
         let (mut nodes, raw_weights) = golub_welsch(&rec, n)?;
         let mut phi = vec![0.0; n + 1];
@@ -376,6 +377,7 @@ fn describe(family: &Family) -> String {
         Family::Hermite | Family::Legendre => family.name().to_string(),
         Family::Laguerre { alpha } => format!("laguerre(alpha = {})", show(alpha)),
         Family::Jacobi { a, b } => format!("jacobi(a = {}, b = {})", show(a), show(b)),
+        Family::Custom(id) => format!("custom({})", id.label()),
     }
 }
 

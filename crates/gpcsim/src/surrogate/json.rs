@@ -8,7 +8,10 @@ use super::{
     ErrorMeasures, FORMAT_VERSION, NamedInput, Surrogate, SurrogateError, SurrogateSource,
 };
 use crate::basis::Basis;
-use crate::distribution::{Beta, Distribution, Gamma, Normal, Uniform};
+use crate::distribution::{
+    Beta, Distribution, Exponential, Gamma, LogNormal, Normal, Triangular, TruncatedNormal,
+    Uniform, Weibull,
+};
 use crate::family::Family;
 use crate::pce::Pce;
 use serde::{Deserialize, Serialize};
@@ -36,6 +39,15 @@ pub(crate) struct InputDoc {
     pub low: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub high: Option<f64>,
+    // Keys of the distributions beyond Askey; optional, so every older file still reads.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mu: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mode: Option<f64>,
     pub family: String,
 }
 
@@ -78,6 +90,7 @@ pub(crate) fn family_text(f: Family) -> String {
         Family::Hermite | Family::Legendre => f.name().to_string(),
         Family::Laguerre { alpha } => format!("laguerre(alpha={alpha})"),
         Family::Jacobi { a, b } => format!("jacobi(a={a}, b={b})"),
+        Family::Custom(id) => format!("apc({})", id.label()),
     }
 }
 
@@ -93,6 +106,10 @@ pub(crate) fn input_doc(input: &NamedInput) -> InputDoc {
         beta: None,
         low: None,
         high: None,
+        mu: None,
+        sigma: None,
+        rate: None,
+        mode: None,
         family: family_text(input.distribution.family()),
     };
     match input.distribution {
@@ -113,6 +130,29 @@ pub(crate) fn input_doc(input: &NamedInput) -> InputDoc {
             (doc.alpha, doc.beta) = (Some(b.alpha()), Some(b.beta()));
             (doc.low, doc.high) = (Some(b.low()), Some(b.high()));
         }
+        Distribution::LogNormal(d) => {
+            doc.distribution = "lognormal".into();
+            (doc.mu, doc.sigma) = (Some(d.mu()), Some(d.sigma()));
+        }
+        Distribution::TruncatedNormal(d) => {
+            doc.distribution = "truncated_normal".into();
+            (doc.mean, doc.std) = (Some(d.location()), Some(d.scale()));
+            // JSON has no infinity: an unbounded end is left out.
+            doc.low = Some(d.low()).filter(|v| v.is_finite());
+            doc.high = Some(d.high()).filter(|v| v.is_finite());
+        }
+        Distribution::Exponential(d) => {
+            doc.distribution = "exponential".into();
+            doc.rate = Some(d.rate());
+        }
+        Distribution::Weibull(d) => {
+            doc.distribution = "weibull".into();
+            (doc.shape, doc.scale) = (Some(d.shape()), Some(d.scale()));
+        }
+        Distribution::Triangular(d) => {
+            doc.distribution = "triangular".into();
+            (doc.low, doc.mode, doc.high) = (Some(d.low()), Some(d.mode()), Some(d.high()));
+        }
     }
     doc
 }
@@ -127,12 +167,26 @@ pub(crate) fn read_input(doc: &InputDoc) -> Result<NamedInput, SurrogateError> {
         ("beta", doc.beta),
         ("low", doc.low),
         ("high", doc.high),
+        ("mu", doc.mu),
+        ("sigma", doc.sigma),
+        ("rate", doc.rate),
+        ("mode", doc.mode),
     ];
+    // Keys a distribution may leave out (a truncated normal's unbounded ends).
+    let optional: &[&'static str] = match doc.distribution.as_str() {
+        "truncated_normal" => &["low", "high"],
+        _ => &[],
+    };
     let needs: &[&'static str] = match doc.distribution.as_str() {
         "normal" => &["mean", "std"],
         "uniform" => &["low", "high"],
         "gamma" => &["shape", "scale"],
         "beta" => &["alpha", "beta", "low", "high"],
+        "lognormal" => &["mu", "sigma"],
+        "truncated_normal" => &["mean", "std", "low", "high"],
+        "exponential" => &["rate"],
+        "weibull" => &["shape", "scale"],
+        "triangular" => &["low", "mode", "high"],
         other => {
             return Err(SurrogateError::UnknownDistribution {
                 input: doc.name.clone(),
@@ -144,6 +198,7 @@ pub(crate) fn read_input(doc: &InputDoc) -> Result<NamedInput, SurrogateError> {
     for &(parameter, value) in &given {
         match (needs.contains(&parameter), value) {
             (true, Some(v)) => values.push(v),
+            (true, None) if optional.contains(&parameter) => {}
             (true, None) => {
                 return Err(SurrogateError::MissingParameter {
                     input: doc.name.clone(),
@@ -172,6 +227,15 @@ pub(crate) fn read_input(doc: &InputDoc) -> Result<NamedInput, SurrogateError> {
         "normal" => Normal::new(p("mean"), p("std")).map(Into::into),
         "uniform" => Uniform::new(p("low"), p("high")).map(Into::into),
         "gamma" => Gamma::new(p("shape"), p("scale")).map(Into::into),
+        "lognormal" => LogNormal::new(p("mu"), p("sigma")).map(Into::into),
+        "truncated_normal" => {
+            let low = doc.low.unwrap_or(f64::NEG_INFINITY);
+            let high = doc.high.unwrap_or(f64::INFINITY);
+            TruncatedNormal::new(p("mean"), p("std"), low, high).map(Into::into)
+        }
+        "exponential" => Exponential::new(p("rate")).map(Into::into),
+        "weibull" => Weibull::new(p("shape"), p("scale")).map(Into::into),
+        "triangular" => Triangular::new(p("low"), p("mode"), p("high")).map(Into::into),
         _ => Beta::new(p("alpha"), p("beta"), p("low"), p("high")).map(Into::into),
     }
     .map_err(|source| SurrogateError::Distribution {

@@ -349,12 +349,7 @@ impl SurrogateError {
 
 /// The support `[low, high]` of a distribution in physical units (±∞ where unbounded).
 pub fn physical_support(d: &Distribution) -> (f64, f64) {
-    match d {
-        Distribution::Normal(_) => (f64::NEG_INFINITY, f64::INFINITY),
-        Distribution::Uniform(u) => (u.low(), u.high()),
-        Distribution::Gamma(_) => (0.0, f64::INFINITY),
-        Distribution::Beta(b) => (b.low(), b.high()),
-    }
+    d.support()
 }
 
 pub(crate) fn check_names<'a>(
