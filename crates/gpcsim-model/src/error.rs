@@ -413,7 +413,9 @@ pub enum ModelErrorKind {
         name: String,
     },
     /// A distribution this crate does not know.
-    #[error("unknown distribution \"{name}\" (known: normal, uniform, gamma, beta)")]
+    #[error(
+        "unknown distribution \"{name}\" (known: normal, uniform, gamma, beta, lognormal, truncated_normal, exponential, weibull, triangular)"
+    )]
     UnknownDistribution {
         /// The name.
         name: String,

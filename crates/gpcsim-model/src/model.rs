@@ -9,7 +9,10 @@ use crate::expr::{self, Ast, Function};
 use crate::overrides::{
     self, AppliedOverride, ModelNames, OverrideKind, Overrides, Resolved, TimeKey,
 };
-use gpcsim::distribution::{Beta, Distribution, DistributionError, Gamma, Normal, Uniform};
+use gpcsim::distribution::{
+    Beta, Distribution, DistributionError, Exponential, Gamma, LogNormal, Normal, Triangular,
+    TruncatedNormal, Uniform, Weibull,
+};
 use gpcsim::integrate::{Integrator, SolverSettings};
 use gpcsim::system::{Input, StateInfo, System, TimeGrid, TimeGridError};
 use std::collections::HashMap;
@@ -24,6 +27,12 @@ const NORMAL_KEYS: &[&str] = &["name", "distribution", "mean", "std"];
 const UNIFORM_KEYS: &[&str] = &["name", "distribution", "low", "high"];
 const GAMMA_KEYS: &[&str] = &["name", "distribution", "shape", "scale"];
 const BETA_KEYS: &[&str] = &["name", "distribution", "alpha", "beta", "low", "high"];
+const LOGNORMAL_KEYS: &[&str] = &["name", "distribution", "mu", "sigma"];
+/// `low` and `high` may be left out: an unbounded end (−∞, +∞).
+const TRUNCATED_NORMAL_KEYS: &[&str] = &["name", "distribution", "mean", "std", "low", "high"];
+const EXPONENTIAL_KEYS: &[&str] = &["name", "distribution", "rate"];
+const WEIBULL_KEYS: &[&str] = &["name", "distribution", "shape", "scale"];
+const TRIANGULAR_KEYS: &[&str] = &["name", "distribution", "low", "mode", "high"];
 
 /// Where errors go: the file label and a location.
 struct Reporter<'a> {
@@ -199,6 +208,11 @@ impl Reporter<'_> {
             "uniform" => UNIFORM_KEYS,
             "gamma" => GAMMA_KEYS,
             "beta" => BETA_KEYS,
+            "lognormal" => LOGNORMAL_KEYS,
+            "truncated_normal" => TRUNCATED_NORMAL_KEYS,
+            "exponential" => EXPONENTIAL_KEYS,
+            "weibull" => WEIBULL_KEYS,
+            "triangular" => TRIANGULAR_KEYS,
             _ => {
                 return Err(self.error(
                     Location::key(location, "distribution"),
@@ -209,7 +223,26 @@ impl Reporter<'_> {
         self.check_keys(table, keys, &location)?;
         let mut parameters = Vec::new();
         for &key in &keys[INPUT_KEYS.len()..] {
+            // A truncated normal's missing end is unbounded.
+            let unbounded = match key {
+                "low" => f64::NEG_INFINITY,
+                _ => f64::INFINITY,
+            };
+            if distribution == "truncated_normal"
+                && matches!(key, "low" | "high")
+                && !table.contains_key(key)
+            {
+                parameters.push((key, NumberOrText::Number(unbounded)));
+                continue;
+            }
             let value = self.required(table, key, &location)?;
+            // A truncated normal's end may also be written `-inf` / `inf`.
+            if distribution == "truncated_normal"
+                && matches!(value, Value::Float(v) if *v == unbounded)
+            {
+                parameters.push((key, NumberOrText::Number(unbounded)));
+                continue;
+            }
             parameters.push((
                 key,
                 self.number_or_text(value, Location::key(location.clone(), key))?,
@@ -454,6 +487,11 @@ impl Compiler<'_> {
             "normal" => Normal::new(p(0), p(1)).map(Into::into),
             "uniform" => Uniform::new(p(0), p(1)).map(Into::into),
             "gamma" => Gamma::new(p(0), p(1)).map(Into::into),
+            "lognormal" => LogNormal::new(p(0), p(1)).map(Into::into),
+            "truncated_normal" => TruncatedNormal::new(p(0), p(1), p(2), p(3)).map(Into::into),
+            "exponential" => Exponential::new(p(0)).map(Into::into),
+            "weibull" => Weibull::new(p(0), p(1)).map(Into::into),
+            "triangular" => Triangular::new(p(0), p(1), p(2)).map(Into::into),
             _ => Beta::new(p(0), p(1), p(2), p(3)).map(Into::into),
         };
         result.map_err(|error| match overridden {
