@@ -564,7 +564,9 @@ mod tests {
             }
             // E[X^k] for Gamma(alpha+1, 1) = (alpha+1)(alpha+2)...(alpha+k)
             Family::Laguerre { alpha } => (1..=k).map(|j| alpha + f64::from(j)).product(),
-            Family::Jacobi { .. } => unreachable!("checked against dense quadrature instead"),
+            Family::Jacobi { .. } | Family::Custom(_) => {
+                unreachable!("checked against dense quadrature instead")
+            }
         }
     }
 

@@ -457,3 +457,64 @@ pub(crate) fn write_surrogate(s: &Surrogate) -> String {
     fields.push(format!("\"outputs\": {}", lines(outputs, 2)));
     object(&fields)
 }
+
+#[cfg(test)]
+mod distribution_tests {
+    use super::*;
+
+    #[test]
+    fn every_distribution_round_trips_through_its_document() {
+        let cases: Vec<Distribution> = vec![
+            Normal::new(1.0, 0.5).unwrap().into(),
+            Uniform::new(0.0, 2.0).unwrap().into(),
+            Gamma::new(2.0, 0.5).unwrap().into(),
+            Beta::new(2.0, 3.0, -1.0, 1.0).unwrap().into(),
+            LogNormal::new(0.1, 0.3).unwrap().into(),
+            TruncatedNormal::new(0.0, 1.0, -0.5, f64::INFINITY)
+                .unwrap()
+                .into(),
+            TruncatedNormal::new(0.0, 1.0, f64::NEG_INFINITY, 1.5)
+                .unwrap()
+                .into(),
+            Exponential::new(3.0).unwrap().into(),
+            Weibull::new(1.5, 2.0).unwrap().into(),
+            Triangular::new(0.0, 0.2, 1.0).unwrap().into(),
+        ];
+        for distribution in cases {
+            let input = NamedInput {
+                name: "x".into(),
+                distribution,
+            };
+            // Through JSON text: no infinity is written.
+            let text = serde_json::to_string(&input_doc(&input)).unwrap();
+            assert!(!text.contains("null"), "{text}");
+            let doc: InputDoc = serde_json::from_str(&text).unwrap();
+            let back = read_input(&doc).unwrap();
+            assert_eq!(back.distribution, distribution, "{text}");
+            assert_eq!(back.distribution.family(), distribution.family());
+        }
+        // A lognormal document with a family text that does not match is refused.
+        let mut doc = input_doc(&NamedInput {
+            name: "x".into(),
+            distribution: LogNormal::new(0.0, 0.3).unwrap().into(),
+        });
+        doc.family = "hermite".into();
+        assert!(matches!(
+            read_input(&doc),
+            Err(SurrogateError::FamilyMismatch { .. })
+        ));
+        // A weibull without its scale names the missing key.
+        let mut doc = input_doc(&NamedInput {
+            name: "x".into(),
+            distribution: Weibull::new(1.5, 2.0).unwrap().into(),
+        });
+        doc.scale = None;
+        assert!(matches!(
+            read_input(&doc),
+            Err(SurrogateError::MissingParameter {
+                parameter: "scale",
+                ..
+            })
+        ));
+    }
+}
