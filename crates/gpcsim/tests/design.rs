@@ -149,6 +149,7 @@ fn raw_moment(d: &Distribution, k: i32) -> f64 {
             (0..k).fold(1.0, |acc, i| acc * (a + i as f64) / (a + bb + i as f64))
                 * (b.high() - b.low()).powi(k)
         }
+        other => unreachable!("inputs() holds only Askey inputs, not {}", other.describe()),
     }
 }
 
