@@ -249,8 +249,8 @@ mod tests {
             "[[input]]\nname = \"x\"\ndistribution = \"uniform\"\nlow = \"-pj\"\nhigh = 1\n",
         );
         assert!(e.contains("pj") && e.contains("low"), "{e}");
-        let e = error_of("[[input]]\nname = \"x\"\ndistribution = \"weibull\"\n");
-        assert!(e.contains("weibull"), "{e}");
+        let e = error_of("[[input]]\nname = \"x\"\ndistribution = \"cauchy\"\n");
+        assert!(e.contains("cauchy"), "{e}");
         let e = error_of("[constants]\na = 1\n");
         assert!(e.contains("input"), "{e}");
         let e = error_of("input = []\n");

@@ -35,6 +35,8 @@
 //! | Exponential(λ) | Laguerre(0) | 2000 |
 //! | Weibull(k, λ), 0.5 ≤ k ≤ 100 | custom | [`Weibull::max_points`]: ⌊15 k⌋ within 3..=30 |
 //! | Triangular(l, c, h) | custom | 60 |
+//! | Empirical(data, none) | custom (the data's own measure) | d − 1 (d distinct values), at most 30 |
+//! | Empirical(data, kde) | custom (Gaussian kernel, Silverman bandwidth) | 30 |
 //!
 //! Rules of more points are refused ([`crate::family::FamilyError::TooManyPoints`]).
 //!
@@ -45,12 +47,14 @@
 //! Syst. Saf. 106 (2012) 179–190.
 
 mod discretise;
+mod empirical;
 mod exponential;
 mod lognormal;
 mod triangular;
 mod truncated_normal;
 mod weibull;
 
+pub use empirical::{Empirical, Smoothing};
 pub use exponential::Exponential;
 pub use lognormal::LogNormal;
 pub use triangular::Triangular;
@@ -200,6 +204,12 @@ pub enum DistributionError {
         mode: f64,
         /// The upper end.
         high: f64,
+    },
+    /// Empirical data with fewer than two distinct values.
+    #[error("empirical data need at least 2 distinct values, got {distinct}")]
+    TooFewDistinct {
+        /// The number of distinct values.
+        distinct: usize,
     },
     /// The recurrence of a non-Askey measure could not be computed.
     #[error("its orthogonal polynomials: {0}")]
@@ -446,6 +456,8 @@ pub enum Distribution {
     Weibull(Weibull),
     /// Triangular; standardised variable, custom family (aPC).
     Triangular(Triangular),
+    /// Empirical (data, optionally kernel-smoothed); standardised variable, custom family (aPC).
+    Empirical(Empirical),
 }
 
 impl From<Normal> for Distribution {
@@ -488,6 +500,11 @@ impl From<Weibull> for Distribution {
         Distribution::Weibull(d)
     }
 }
+impl From<Empirical> for Distribution {
+    fn from(d: Empirical) -> Self {
+        Distribution::Empirical(d)
+    }
+}
 impl From<Triangular> for Distribution {
     fn from(d: Triangular) -> Self {
         Distribution::Triangular(d)
@@ -514,6 +531,7 @@ impl Distribution {
             Distribution::Exponential(_) => Family::Laguerre { alpha: 0.0 },
             Distribution::Weibull(d) => d.family(),
             Distribution::Triangular(d) => d.family(),
+            Distribution::Empirical(d) => d.family(),
         }
     }
 
@@ -558,6 +576,7 @@ impl Distribution {
             Distribution::Beta(b) => (b.low, b.high),
             Distribution::TruncatedNormal(d) => (d.low(), d.high()),
             Distribution::Triangular(d) => (d.low(), d.high()),
+            Distribution::Empirical(d) => d.support(),
         }
     }
 
@@ -573,6 +592,7 @@ impl Distribution {
             Distribution::Exponential(e) => 1.0 / e.rate(),
             Distribution::Weibull(d) => d.mean(),
             Distribution::Triangular(d) => d.mean(),
+            Distribution::Empirical(d) => d.mean(),
         }
     }
 
@@ -591,6 +611,7 @@ impl Distribution {
             Distribution::Exponential(e) => 1.0 / (e.rate() * e.rate()),
             Distribution::Weibull(d) => d.variance(),
             Distribution::Triangular(d) => d.variance(),
+            Distribution::Empirical(d) => d.variance(),
         }
     }
 
@@ -620,6 +641,7 @@ impl Distribution {
             Distribution::Exponential(d) => d.pdf(x),
             Distribution::Weibull(d) => d.pdf(x),
             Distribution::Triangular(d) => d.pdf(x),
+            Distribution::Empirical(d) => d.pdf(x),
         }
     }
 
@@ -638,6 +660,7 @@ impl Distribution {
             Distribution::Exponential(d) => d.cdf(x),
             Distribution::Weibull(d) => d.cdf(x),
             Distribution::Triangular(d) => d.cdf(x),
+            Distribution::Empirical(d) => d.cdf(x),
         }
     }
 
@@ -660,6 +683,7 @@ impl Distribution {
             Distribution::Exponential(d) => d.inverse_cdf(p),
             Distribution::Weibull(d) => d.inverse_cdf(p),
             Distribution::Triangular(d) => d.inverse_cdf(p),
+            Distribution::Empirical(d) => d.inverse_cdf(p),
         })
     }
 
@@ -697,6 +721,7 @@ impl Distribution {
             Distribution::Exponential(d) => d.sample(rng),
             Distribution::Weibull(d) => d.sample(rng),
             Distribution::Triangular(d) => d.sample(rng),
+            Distribution::Empirical(d) => d.sample(rng),
         }
     }
 
@@ -727,6 +752,14 @@ impl Distribution {
                 d.low(),
                 d.mode(),
                 d.high()
+            ),
+            Distribution::Empirical(d) => format!(
+                "empirical({} values, smoothing={})",
+                d.values().len(),
+                match d.smoothing() {
+                    Smoothing::None => "none",
+                    Smoothing::Kde => "kde",
+                }
             ),
         }
     }

@@ -4,7 +4,8 @@
 //! quantiles and samples agree with one another.
 
 use gpcsim::distribution::{
-    Distribution, Exponential, LogNormal, Triangular, TruncatedNormal, Weibull,
+    Distribution, DistributionError, Empirical, Exponential, LogNormal, Smoothing, Triangular,
+    TruncatedNormal, Weibull,
 };
 use gpcsim::family::stieltjes::{lanczos, stieltjes};
 use gpcsim::family::{Family, FamilyError};
@@ -291,6 +292,7 @@ fn cdf_quantile_pdf_and_samples_agree() {
         Exponential::new(3.0).unwrap().into(),
         Weibull::new(1.5, 2.0).unwrap().into(),
         Triangular::new(-1.0, 0.5, 2.0).unwrap().into(),
+        Empirical::new(&data(), Smoothing::Kde).unwrap().into(),
     ];
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(11);
     for d in cases {
@@ -333,4 +335,95 @@ fn equal_parameters_share_one_family() {
     assert_eq!(a.family(), b.family());
     assert_ne!(a.family(), c.family());
     assert!(!a.family().is_symmetric());
+}
+
+/// A fixed positive data set (deterministic, with one tie).
+fn data() -> Vec<f64> {
+    let mut v: Vec<f64> = (0..40).map(|i| 1.0 + ((i as f64 * 0.618_034).fract() * 3.0).powi(2)).collect();
+    v.push(v[3]);
+    v
+}
+
+#[test]
+fn empirical_rules_integrate_the_data_moments() {
+    let x = data();
+    let n = x.len() as f64;
+    let d: Distribution = Empirical::new(&x, Smoothing::None).unwrap().into();
+    // 40 distinct values: at most 30 points (the cap); with 6 distinct values, 5.
+    assert_eq!(d.family().max_points(), Some(30));
+    let truth = |k: i32| x.iter().map(|v| v.powi(k)).sum::<f64>() / n;
+    let err = worst_moment_error(&d, 1..=30, truth);
+    println!("empirical none: worst {err:e}");
+    assert!(err < MOMENT_RELATIVE, "{err:e}");
+    let few: Distribution = Empirical::new(&x[..6], Smoothing::None).unwrap().into();
+    assert_eq!(few.family().max_points(), Some(5));
+    let truth6 = |k: i32| x[..6].iter().map(|v| v.powi(k)).sum::<f64>() / 6.0;
+    assert!(worst_moment_error(&few, 1..=5, truth6) < MOMENT_RELATIVE);
+    assert!(GaussRule::new(few.family(), 6).is_err());
+}
+
+#[test]
+fn kde_rules_integrate_the_mixture_moments() {
+    let x = data();
+    let e = Empirical::new(&x, Smoothing::Kde).unwrap();
+    let h = e.bandwidth();
+    let d: Distribution = e.into();
+    // E[(xᵢ + hZ)ᵏ] = Σⱼ C(k, j) xᵢ^{k−j} hʲ E[Zʲ], E[Zʲ] = (j − 1)!! for even j: all terms ≥ 0.
+    let truth = |k: i32| {
+        let mut total = 0.0;
+        for &xi in &x {
+            let mut binom = 1.0;
+            for j in 0..=k {
+                if j > 0 {
+                    binom *= f64::from(k - j + 1) / f64::from(j);
+                }
+                if j % 2 == 0 {
+                    let zj: f64 = (1..j).step_by(2).map(f64::from).product();
+                    total += binom * xi.powi(k - j) * h.powi(j) * zj;
+                }
+            }
+        }
+        total / x.len() as f64
+    };
+    let err = worst_moment_error(&d, 1..=Empirical::MAX_POINTS, truth);
+    println!("empirical kde (h = {h}): worst {err:e}");
+    assert!(err < MOMENT_RELATIVE, "{err:e}");
+    // Silverman: 0.9 min(s, IQR/1.34) N^(-1/5), computed here from its definition (quartiles
+    // interpolated between order statistics).
+    let mut sorted = x.clone();
+    sorted.sort_by(f64::total_cmp);
+    let m = sorted.len() as f64;
+    let mean = sorted.iter().sum::<f64>() / m;
+    let sd = (sorted.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (m - 1.0)).sqrt();
+    let q = |p: f64| {
+        let pos = p * (m - 1.0);
+        let i = pos.floor() as usize;
+        sorted[i] + pos.fract() * (sorted[i + 1] - sorted[i])
+    };
+    let silverman = 0.9 * sd.min((q(0.75) - q(0.25)) / 1.34) * m.powf(-0.2);
+    assert!((h - silverman).abs() < 1e-14 * silverman, "{h} vs {silverman}");
+    // Its variance is the data's population variance plus h².
+    let population = sorted.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / m;
+    assert!((d.variance() - population - h * h).abs() < 1e-12 * d.variance());
+}
+
+#[test]
+fn empirical_refuses_bad_data() {
+    assert_eq!(
+        Empirical::new(&[1.0, 1.0, 1.0], Smoothing::Kde).unwrap_err(),
+        DistributionError::TooFewDistinct { distinct: 1 }
+    );
+    assert!(matches!(
+        Empirical::new(&[1.0, f64::NAN], Smoothing::None),
+        Err(DistributionError::NotFinite { name: "values", .. })
+    ));
+    // Equal data share one family, in any order.
+    let a = Empirical::new(&[1.0, 2.0, 4.0], Smoothing::None).unwrap();
+    let b = Empirical::new(&[4.0, 1.0, 2.0], Smoothing::None).unwrap();
+    assert_eq!(Distribution::from(a).family(), Distribution::from(b).family());
+    // The step cdf and its quantile.
+    let d: Distribution = a.into();
+    assert_eq!(d.cdf(2.0), 2.0 / 3.0);
+    assert_eq!(d.inverse_cdf(0.5).unwrap(), 2.0);
+    assert_eq!(d.inverse_cdf(0.0).unwrap(), 1.0);
 }

@@ -9,7 +9,7 @@ use super::{
 };
 use crate::basis::Basis;
 use crate::distribution::{
-    Beta, Distribution, Exponential, Gamma, LogNormal, Normal, Triangular, TruncatedNormal,
+    Beta, Distribution, Empirical, Exponential, Gamma, LogNormal, Normal, Triangular, TruncatedNormal,
     Uniform, Weibull,
 };
 use crate::family::Family;
@@ -48,6 +48,10 @@ pub(crate) struct InputDoc {
     pub rate: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mode: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub values: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub smoothing: Option<String>,
     pub family: String,
 }
 
@@ -110,6 +114,8 @@ pub(crate) fn input_doc(input: &NamedInput) -> InputDoc {
         sigma: None,
         rate: None,
         mode: None,
+        values: None,
+        smoothing: None,
         family: family_text(input.distribution.family()),
     };
     match input.distribution {
@@ -153,6 +159,17 @@ pub(crate) fn input_doc(input: &NamedInput) -> InputDoc {
             doc.distribution = "triangular".into();
             (doc.low, doc.mode, doc.high) = (Some(d.low()), Some(d.mode()), Some(d.high()));
         }
+        Distribution::Empirical(d) => {
+            doc.distribution = "empirical".into();
+            doc.values = Some(d.values().to_vec());
+            doc.smoothing = Some(
+                match d.smoothing() {
+                    crate::distribution::Smoothing::None => "none",
+                    crate::distribution::Smoothing::Kde => "kde",
+                }
+                .into(),
+            );
+        }
     }
     doc
 }
@@ -173,6 +190,9 @@ pub(crate) fn read_input(doc: &InputDoc) -> Result<NamedInput, SurrogateError> {
         ("mode", doc.mode),
     ];
     // Keys a distribution may leave out (a truncated normal's unbounded ends).
+    if doc.distribution == "empirical" {
+        return read_empirical(doc);
+    }
     let optional: &[&'static str] = match doc.distribution.as_str() {
         "truncated_normal" => &["low", "high"],
         _ => &[],
@@ -242,6 +262,44 @@ pub(crate) fn read_input(doc: &InputDoc) -> Result<NamedInput, SurrogateError> {
         input: doc.name.clone(),
         source,
     })?;
+    let expected = family_text(distribution.family());
+    if doc.family != expected {
+        return Err(SurrogateError::FamilyMismatch {
+            input: doc.name.clone(),
+            found: doc.family.clone(),
+            expected,
+        });
+    }
+    Ok(NamedInput {
+        name: doc.name.clone(),
+        distribution,
+    })
+}
+
+/// An empirical input: its `values` and `smoothing`, no other parameter.
+fn read_empirical(doc: &InputDoc) -> Result<NamedInput, SurrogateError> {
+    let missing = |parameter| SurrogateError::MissingParameter {
+        input: doc.name.clone(),
+        distribution: doc.distribution.clone(),
+        parameter,
+    };
+    let values = doc.values.as_ref().ok_or_else(|| missing("values"))?;
+    let smoothing = match doc.smoothing.as_deref().ok_or_else(|| missing("smoothing"))? {
+        "none" => crate::distribution::Smoothing::None,
+        "kde" => crate::distribution::Smoothing::Kde,
+        other => {
+            return Err(SurrogateError::UnknownDistribution {
+                input: doc.name.clone(),
+                name: format!("empirical with smoothing \"{other}\""),
+            });
+        }
+    };
+    let distribution: Distribution = Empirical::new(values, smoothing)
+        .map_err(|source| SurrogateError::Distribution {
+            input: doc.name.clone(),
+            source,
+        })?
+        .into();
     let expected = family_text(distribution.family());
     if doc.family != expected {
         return Err(SurrogateError::FamilyMismatch {
@@ -479,6 +537,12 @@ mod distribution_tests {
             Exponential::new(3.0).unwrap().into(),
             Weibull::new(1.5, 2.0).unwrap().into(),
             Triangular::new(0.0, 0.2, 1.0).unwrap().into(),
+            Empirical::new(&[0.5, 1.0, 1.0, 2.5, 4.0], crate::distribution::Smoothing::None)
+                .unwrap()
+                .into(),
+            Empirical::new(&[0.5, 1.0, 1.0, 2.5, 4.0], crate::distribution::Smoothing::Kde)
+                .unwrap()
+                .into(),
         ];
         for distribution in cases {
             let input = NamedInput {
