@@ -414,11 +414,36 @@ pub enum ModelErrorKind {
     },
     /// A distribution this crate does not know.
     #[error(
-        "unknown distribution \"{name}\" (known: normal, uniform, gamma, beta, lognormal, truncated_normal, exponential, weibull, triangular)"
+        "unknown distribution \"{name}\" (known: normal, uniform, gamma, beta, lognormal, truncated_normal, exponential, weibull, triangular, empirical)"
     )]
     UnknownDistribution {
         /// The name.
         name: String,
+    },
+    /// An empirical input's `smoothing` is neither `none` nor `kde`.
+    #[error("unknown smoothing \"{name}\" (known: none, kde)")]
+    UnknownSmoothing {
+        /// The name given.
+        name: String,
+    },
+    /// An empirical input without exactly one source of data.
+    #[error("empirical data need either `values = [...]` or both `file` and `column`")]
+    EmpiricalSource,
+    /// An empirical data value that is not a number.
+    #[error("empirical value {row} is not a number: {}", quoted(text))]
+    EmpiricalValue {
+        /// 1-based position in `values`, or data row of the file.
+        row: usize,
+        /// The value as written.
+        text: String,
+    },
+    /// The data file has no such column.
+    #[error("data file {file} has no column \"{column}\"")]
+    MissingColumn {
+        /// The column asked for.
+        column: String,
+        /// The file.
+        file: String,
     },
     /// Distribution parameters that do not make a distribution.
     #[error("invalid distribution parameters: {error}")]

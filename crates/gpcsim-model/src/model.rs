@@ -10,8 +10,8 @@ use crate::overrides::{
     self, AppliedOverride, ModelNames, OverrideKind, Overrides, Resolved, TimeKey,
 };
 use gpcsim::distribution::{
-    Beta, Distribution, DistributionError, Exponential, Gamma, LogNormal, Normal, Triangular,
-    TruncatedNormal, Uniform, Weibull,
+    Beta, Distribution, DistributionError, Empirical, Exponential, Gamma, LogNormal, Normal,
+    Smoothing, Triangular, TruncatedNormal, Uniform, Weibull,
 };
 use gpcsim::integrate::{Integrator, SolverSettings};
 use gpcsim::system::{Input, StateInfo, System, TimeGrid, TimeGridError};
@@ -33,6 +33,16 @@ const TRUNCATED_NORMAL_KEYS: &[&str] = &["name", "distribution", "mean", "std", 
 const EXPONENTIAL_KEYS: &[&str] = &["name", "distribution", "rate"];
 const WEIBULL_KEYS: &[&str] = &["name", "distribution", "shape", "scale"];
 const TRIANGULAR_KEYS: &[&str] = &["name", "distribution", "low", "mode", "high"];
+/// `values = [...]`, or `file` (relative to the model file) and `column`; `smoothing` is
+/// `"none"` (the default: the data's own measure) or `"kde"`.
+const EMPIRICAL_KEYS: &[&str] = &[
+    "name",
+    "distribution",
+    "values",
+    "file",
+    "column",
+    "smoothing",
+];
 
 /// Where errors go: the file label and a location.
 struct Reporter<'a> {
@@ -84,6 +94,8 @@ struct RawInput {
     /// The distribution's parameter keys, in order.
     parameter_keys: &'static [&'static str],
     parameters: Vec<(&'static str, NumberOrText)>,
+    /// An empirical input's data and smoothing.
+    empirical: Option<(Vec<f64>, Smoothing)>,
 }
 
 struct RawState {
@@ -213,6 +225,7 @@ impl Reporter<'_> {
             "exponential" => EXPONENTIAL_KEYS,
             "weibull" => WEIBULL_KEYS,
             "triangular" => TRIANGULAR_KEYS,
+            "empirical" => EMPIRICAL_KEYS,
             _ => {
                 return Err(self.error(
                     Location::key(location, "distribution"),
@@ -221,6 +234,17 @@ impl Reporter<'_> {
             }
         };
         self.check_keys(table, keys, &location)?;
+        if distribution == "empirical" {
+            let empirical = Some(self.read_empirical(table, &location)?);
+            return Ok(RawInput {
+                location,
+                name,
+                distribution,
+                parameter_keys: &[],
+                parameters: Vec::new(),
+                empirical,
+            });
+        }
         let mut parameters = Vec::new();
         for &key in &keys[INPUT_KEYS.len()..] {
             // A truncated normal's missing end is unbounded.
@@ -254,7 +278,108 @@ impl Reporter<'_> {
             distribution,
             parameter_keys: &keys[INPUT_KEYS.len()..],
             parameters,
+            empirical: None,
         })
+    }
+
+    /// An empirical input's data (`values`, or `file` and `column`) and `smoothing`.
+    fn read_empirical(
+        &self,
+        table: &TomlTable,
+        location: &Table,
+    ) -> Result<(Vec<f64>, Smoothing), ModelError> {
+        let at = |key| Location::key(location.clone(), key);
+        let smoothing = match table.get("smoothing") {
+            None => Smoothing::None,
+            Some(v) => match self.string(v, at("smoothing"))?.as_str() {
+                "none" => Smoothing::None,
+                "kde" => Smoothing::Kde,
+                other => {
+                    return Err(self.error(
+                        at("smoothing"),
+                        ModelErrorKind::UnknownSmoothing {
+                            name: other.to_string(),
+                        },
+                    ));
+                }
+            },
+        };
+        let values = match (table.get("values"), table.get("file"), table.get("column")) {
+            (Some(values), None, None) => {
+                let Value::Array(items) = values else {
+                    return Err(self.wrong_type(at("values"), "an array of numbers", values));
+                };
+                let mut out = Vec::with_capacity(items.len());
+                for (i, item) in items.iter().enumerate() {
+                    match item {
+                        Value::Integer(v) => out.push(*v as f64),
+                        Value::Float(v) => out.push(*v),
+                        other => {
+                            return Err(self.error(
+                                at("values"),
+                                ModelErrorKind::EmpiricalValue {
+                                    row: i + 1,
+                                    text: other.to_string(),
+                                },
+                            ));
+                        }
+                    }
+                }
+                out
+            }
+            (None, Some(file), Some(column)) => {
+                let file = self.string(file, at("file"))?;
+                let column = self.string(column, at("column"))?;
+                self.read_data_column(&file, &column, &at("file"))?
+            }
+            _ => return Err(self.error(at("values"), ModelErrorKind::EmpiricalSource)),
+        };
+        Ok((values, smoothing))
+    }
+
+    /// The numbers of column `column` of the CSV file `file` (relative to the model file).
+    fn read_data_column(
+        &self,
+        file: &str,
+        column: &str,
+        location: &Location,
+    ) -> Result<Vec<f64>, ModelError> {
+        let base = std::path::Path::new(self.file).parent();
+        let path = base.map_or_else(|| std::path::PathBuf::from(file), |b| b.join(file));
+        let text = crate::read_file(&path)?;
+        let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+        let header: Vec<&str> = lines
+            .next()
+            .unwrap_or("")
+            .split(',')
+            .map(str::trim)
+            .collect();
+        let Some(index) = header.iter().position(|h| h.trim_matches('"') == column) else {
+            return Err(self.error(
+                location.clone(),
+                ModelErrorKind::MissingColumn {
+                    column: column.to_string(),
+                    file: path.display().to_string(),
+                },
+            ));
+        };
+        let mut values = Vec::new();
+        for (row, line) in lines.enumerate() {
+            let cell = line.split(',').nth(index).unwrap_or("").trim();
+            match cell.parse::<f64>() {
+                Ok(v) => values.push(v),
+                Err(_) => {
+                    return Err(self.error(
+                        location.clone(),
+                        ModelErrorKind::EmpiricalValue {
+                            row: row + 1,
+                            text: cell.to_string(),
+                        },
+                    ));
+                }
+            }
+        }
+        Ok(values)
     }
 
     fn read_state(&self, index: usize, table: &TomlTable) -> Result<RawState, ModelError> {
@@ -492,6 +617,10 @@ impl Compiler<'_> {
             "exponential" => Exponential::new(p(0)).map(Into::into),
             "weibull" => Weibull::new(p(0), p(1)).map(Into::into),
             "triangular" => Triangular::new(p(0), p(1), p(2)).map(Into::into),
+            "empirical" => match &input.empirical {
+                Some((values, smoothing)) => Empirical::new(values, *smoothing).map(Into::into),
+                None => Err(DistributionError::TooFewDistinct { distinct: 0 }),
+            },
             _ => Beta::new(p(0), p(1), p(2), p(3)).map(Into::into),
         };
         result.map_err(|error| match overridden {

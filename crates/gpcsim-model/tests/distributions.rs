@@ -147,3 +147,65 @@ fn lognormal_decay_converges_exponentially_in_the_degree() {
     }
     assert!(errors[5] < 1e-10, "{errors:?}");
 }
+
+#[test]
+fn empirical_inputs_read_values_or_a_csv_column() {
+    let d = parse("distribution = \"empirical\"\nvalues = [1, 2.5, 2.5, 4]").unwrap();
+    assert_eq!(d.describe(), "empirical(4 values, smoothing=none)");
+    assert_eq!(d.mean(), 2.5);
+    let d =
+        parse("distribution = \"empirical\"\nvalues = [1, 2.5, 4]\nsmoothing = \"kde\"").unwrap();
+    assert_eq!(d.describe(), "empirical(3 values, smoothing=kde)");
+    // A file relative to the model file.
+    let dir = std::env::temp_dir().join(format!("gpcsim-empirical-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("data.csv"), "id,k\n1,0.5\n2,0.75\n3,1.5\n").unwrap();
+    std::fs::write(dir.join("bad.csv"), "k\n0.5\nabc\n").unwrap();
+    let model = |input: &str| {
+        let path = dir.join("m.toml");
+        std::fs::write(&path, model_with(input)).unwrap();
+        gpcsim_model::load(&path)
+    };
+    let m = model("distribution = \"empirical\"\nfile = \"data.csv\"\ncolumn = \"k\"").unwrap();
+    let d = m.system.inputs[0].distribution;
+    assert!((d.mean() - 2.75 / 3.0).abs() < 1e-15);
+    let e = model("distribution = \"empirical\"\nfile = \"data.csv\"\ncolumn = \"x\"").unwrap_err();
+    assert!(e.to_string().contains("no column \"x\""), "{e}");
+    let e = model("distribution = \"empirical\"\nfile = \"bad.csv\"\ncolumn = \"k\"").unwrap_err();
+    assert!(
+        e.to_string().contains("\"abc\"") && e.to_string().contains("\"k\""),
+        "{e}"
+    );
+    let e = model("distribution = \"empirical\"\nfile = \"none.csv\"\ncolumn = \"k\"").unwrap_err();
+    assert!(e.to_string().contains("none.csv"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_empirical_data_are_one_line_errors_naming_the_input() {
+    let cases = [
+        (
+            "distribution = \"empirical\"\nvalues = [2, 2, 2]",
+            "at least 2 distinct values, got 1",
+        ),
+        (
+            "distribution = \"empirical\"\nvalues = [1, \"x\"]",
+            "empirical value 2 is not a number",
+        ),
+        (
+            "distribution = \"empirical\"\nvalues = [1, 2]\nfile = \"a.csv\"\ncolumn = \"k\"",
+            "either",
+        ),
+        ("distribution = \"empirical\"", "either"),
+        (
+            "distribution = \"empirical\"\nvalues = [1, 2]\nsmoothing = \"box\"",
+            "unknown smoothing",
+        ),
+    ];
+    for (input, expected) in cases {
+        let e = parse(input).unwrap_err();
+        assert!(e.contains(expected), "{input}: {e}");
+        assert!(e.contains("\"k\""), "names the input: {e}");
+        assert!(!e.contains('\n'), "one line: {e}");
+    }
+}

@@ -339,7 +339,9 @@ fn equal_parameters_share_one_family() {
 
 /// A fixed positive data set (deterministic, with one tie).
 fn data() -> Vec<f64> {
-    let mut v: Vec<f64> = (0..40).map(|i| 1.0 + ((i as f64 * 0.618_034).fract() * 3.0).powi(2)).collect();
+    let mut v: Vec<f64> = (0..40)
+        .map(|i| 1.0 + ((i as f64 * 0.618_034).fract() * 3.0).powi(2))
+        .collect();
     v.push(v[3]);
     v
 }
@@ -401,7 +403,10 @@ fn kde_rules_integrate_the_mixture_moments() {
         sorted[i] + pos.fract() * (sorted[i + 1] - sorted[i])
     };
     let silverman = 0.9 * sd.min((q(0.75) - q(0.25)) / 1.34) * m.powf(-0.2);
-    assert!((h - silverman).abs() < 1e-14 * silverman, "{h} vs {silverman}");
+    assert!(
+        (h - silverman).abs() < 1e-14 * silverman,
+        "{h} vs {silverman}"
+    );
     // Its variance is the data's population variance plus h².
     let population = sorted.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / m;
     assert!((d.variance() - population - h * h).abs() < 1e-12 * d.variance());
@@ -420,7 +425,10 @@ fn empirical_refuses_bad_data() {
     // Equal data share one family, in any order.
     let a = Empirical::new(&[1.0, 2.0, 4.0], Smoothing::None).unwrap();
     let b = Empirical::new(&[4.0, 1.0, 2.0], Smoothing::None).unwrap();
-    assert_eq!(Distribution::from(a).family(), Distribution::from(b).family());
+    assert_eq!(
+        Distribution::from(a).family(),
+        Distribution::from(b).family()
+    );
     // The step cdf and its quantile.
     let d: Distribution = a.into();
     assert_eq!(d.cdf(2.0), 2.0 / 3.0);

@@ -18,8 +18,8 @@
 //! B. W. Silverman, *Density Estimation for Statistics and Data Analysis*, Chapman & Hall 1986,
 //! §3.4.2; S. Oladyshkin, W. Nowak, Reliab. Eng. Syst. Saf. 106 (2012) 179–190.
 
-use super::discretise::{composite, even, key, POINTS_PER_PIECE};
 use super::DistributionError;
+use super::discretise::{POINTS_PER_PIECE, composite, even, key};
 use crate::family::{CustomId, Family};
 use rand::Rng;
 use std::collections::HashMap;
@@ -156,7 +156,11 @@ impl Empirical {
                     let (a, b) = (lo - 12.0 * h, hi + 12.0 * h);
                     let pieces = (((b - a) / (0.5 * h)).ceil() as usize).max(1);
                     let (x, w) = composite(&even(a, b, pieces), POINTS_PER_PIECE)?;
-                    let w = x.iter().zip(w).map(|(&x, w)| w * kde_pdf(data, h, x)).collect();
+                    let w = x
+                        .iter()
+                        .zip(w)
+                        .map(|(&x, w)| w * kde_pdf(data, h, x))
+                        .collect();
                     Ok((x.iter().map(|x| (x - mean) / std).collect(), w))
                 }
             },
@@ -211,7 +215,9 @@ impl Empirical {
             Smoothing::Kde => {
                 let h = self.bandwidth;
                 d.iter()
-                    .map(|&v| 0.5 * statrs::function::erf::erfc(-(x - v) / (h * std::f64::consts::SQRT_2)))
+                    .map(|&v| {
+                        0.5 * statrs::function::erf::erfc(-(x - v) / (h * std::f64::consts::SQRT_2))
+                    })
                     .sum::<f64>()
                     / d.len() as f64
             }

@@ -9,8 +9,8 @@ use super::{
 };
 use crate::basis::Basis;
 use crate::distribution::{
-    Beta, Distribution, Empirical, Exponential, Gamma, LogNormal, Normal, Triangular, TruncatedNormal,
-    Uniform, Weibull,
+    Beta, Distribution, Empirical, Exponential, Gamma, LogNormal, Normal, Triangular,
+    TruncatedNormal, Uniform, Weibull,
 };
 use crate::family::Family;
 use crate::pce::Pce;
@@ -284,7 +284,11 @@ fn read_empirical(doc: &InputDoc) -> Result<NamedInput, SurrogateError> {
         parameter,
     };
     let values = doc.values.as_ref().ok_or_else(|| missing("values"))?;
-    let smoothing = match doc.smoothing.as_deref().ok_or_else(|| missing("smoothing"))? {
+    let smoothing = match doc
+        .smoothing
+        .as_deref()
+        .ok_or_else(|| missing("smoothing"))?
+    {
         "none" => crate::distribution::Smoothing::None,
         "kde" => crate::distribution::Smoothing::Kde,
         other => {
@@ -537,12 +541,18 @@ mod distribution_tests {
             Exponential::new(3.0).unwrap().into(),
             Weibull::new(1.5, 2.0).unwrap().into(),
             Triangular::new(0.0, 0.2, 1.0).unwrap().into(),
-            Empirical::new(&[0.5, 1.0, 1.0, 2.5, 4.0], crate::distribution::Smoothing::None)
-                .unwrap()
-                .into(),
-            Empirical::new(&[0.5, 1.0, 1.0, 2.5, 4.0], crate::distribution::Smoothing::Kde)
-                .unwrap()
-                .into(),
+            Empirical::new(
+                &[0.5, 1.0, 1.0, 2.5, 4.0],
+                crate::distribution::Smoothing::None,
+            )
+            .unwrap()
+            .into(),
+            Empirical::new(
+                &[0.5, 1.0, 1.0, 2.5, 4.0],
+                crate::distribution::Smoothing::Kde,
+            )
+            .unwrap()
+            .into(),
         ];
         for distribution in cases {
             let input = NamedInput {
