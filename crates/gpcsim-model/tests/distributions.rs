@@ -126,7 +126,7 @@ fn lognormal_decay_converges_exponentially_in_the_degree() {
     let truth = decay_mean(0.25, 1.0);
     let mut errors = vec![];
     for degree in 1..=6 {
-        let run = Galerkin::new(&problem, degree, model.settings.clone())
+        let run = Galerkin::new(&problem, degree, model.settings)
             .unwrap()
             .run()
             .unwrap();
@@ -164,20 +164,17 @@ fn empirical_inputs_read_values_or_a_csv_column() {
     let model = |input: &str| {
         let path = dir.join("m.toml");
         std::fs::write(&path, model_with(input)).unwrap();
-        gpcsim_model::load(&path)
+        gpcsim_model::load(&path).map_err(|e| e.to_string())
     };
     let m = model("distribution = \"empirical\"\nfile = \"data.csv\"\ncolumn = \"k\"").unwrap();
     let d = m.system.inputs[0].distribution;
     assert!((d.mean() - 2.75 / 3.0).abs() < 1e-15);
     let e = model("distribution = \"empirical\"\nfile = \"data.csv\"\ncolumn = \"x\"").unwrap_err();
-    assert!(e.to_string().contains("no column \"x\""), "{e}");
+    assert!(e.contains("no column \"x\""), "{e}");
     let e = model("distribution = \"empirical\"\nfile = \"bad.csv\"\ncolumn = \"k\"").unwrap_err();
-    assert!(
-        e.to_string().contains("\"abc\"") && e.to_string().contains("\"k\""),
-        "{e}"
-    );
+    assert!(e.contains("\"abc\"") && e.contains("\"k\""), "{e}");
     let e = model("distribution = \"empirical\"\nfile = \"none.csv\"\ncolumn = \"k\"").unwrap_err();
-    assert!(e.to_string().contains("none.csv"), "{e}");
+    assert!(e.contains("none.csv"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -56,7 +56,7 @@ fn intern_data(sorted: Vec<f64>) -> &'static [f64] {
         .get_or_init(|| Mutex::new(HashMap::new()))
         .lock()
         .unwrap_or_else(|e| e.into_inner());
-    *map.entry(bits)
+    map.entry(bits)
         .or_insert_with(|| Box::leak(sorted.into_boxed_slice()))
 }
 

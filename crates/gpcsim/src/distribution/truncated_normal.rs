@@ -81,7 +81,8 @@ impl TruncatedNormal {
         } else {
             phi_lower(b) - phi_lower(a)
         };
-        if !(mass >= f64::MIN_POSITIVE) {
+        // NaN refused too.
+        if mass.is_nan() || mass < f64::MIN_POSITIVE {
             return Err(DistributionError::NoMass {
                 low,
                 high,
