@@ -6,7 +6,7 @@
 //! [`lanczos`](super::stieltjes::lanczos) on a high-accuracy discretisation (see
 //! [`crate::distribution`]) and checked against the discretised Stieltjes procedure.
 //!
-//! [`Family`] is `Copy` and compared everywhere by value, so a custom family is a
+//! [`Family`](super::Family) is `Copy` and compared everywhere by value, so a custom family is a
 //! [`CustomId`]: a reference to a table in an append-only, process-wide registry. Tables are
 //! *interned* by a key holding the distribution's exact parameters (their bits), so that equal
 //! inputs share one family — equal families are what the tensor, basis and Galerkin code compare
