@@ -435,3 +435,50 @@ fn empirical_refuses_bad_data() {
     assert_eq!(d.inverse_cdf(0.5).unwrap(), 2.0);
     assert_eq!(d.inverse_cdf(0.0).unwrap(), 1.0);
 }
+
+#[test]
+fn galerkin_triple_products_of_custom_families_claim_no_false_zeros() {
+    use gpcsim::basis::Basis;
+    use gpcsim::tensor::TensorBuilder;
+    // Skewed (lognormal) and symmetric-looking (triangular with central mode) custom families:
+    // neither may have its odd-sum entries dropped by a parity rule.
+    for d in [
+        Distribution::from(LogNormal::new(0.0, 0.5).unwrap()),
+        Triangular::new(-1.0, 0.0, 1.0).unwrap().into(),
+    ] {
+        let family = d.family();
+        let p = 3;
+        let basis = Basis::total_degree(1, p).unwrap();
+        let tensor = TensorBuilder::new(&[family], &[&basis, &basis, &basis])
+            .unwrap()
+            .build();
+        // Brute force with more points than the builder's.
+        let rule = GaussRule::new(family, 8).unwrap();
+        let mut nonzero_odd = 0;
+        for i in 0..=p {
+            for j in 0..=p {
+                for k in 0..=p {
+                    let exact = rule.integrate(|z| {
+                        let phi = family.orthonormal(z, p);
+                        phi[i] * phi[j] * phi[k]
+                    });
+                    let got = tensor.get(i, &[j as u32, k as u32]);
+                    assert!(
+                        (got - exact).abs() < 1e-12,
+                        "{} ({i},{j},{k}): {got} vs {exact}",
+                        d.describe()
+                    );
+                    if (i + j + k) % 2 == 1 && exact.abs() > 1e-3 {
+                        nonzero_odd += 1;
+                    }
+                }
+            }
+        }
+        if matches!(d, Distribution::LogNormal(_)) {
+            assert!(
+                nonzero_odd > 0,
+                "the lognormal's odd-sum entries are not zero"
+            );
+        }
+    }
+}

@@ -17,10 +17,10 @@
 //! ```
 //! use gpcsim::family::{custom::CustomId, Family};
 //! // A two-point measure, standardised: z = ±1 with weights 1/2.
-//! let id = CustomId::intern("doc two-point".into(), "two points".into(), (-1.0, 1.0), || {
-//!     Ok((vec![-1.0, 1.0], vec![0.5, 0.5]))
-//! })
-//! .unwrap();
+//! let two_points = || Ok((vec![-1.0, 1.0], vec![0.5, 0.5]));
+//! let id = CustomId::intern("doc".into(), "two points".into(), (-1.0, 1.0), 10, two_points)
+//!     .unwrap();
+//! // Two points give two terms (β₁ needs both), so rules of at most one point.
 //! let f = Family::Custom(id);
 //! assert_eq!(f.max_points(), Some(1));
 //! assert!((f.beta(1) - 1.0).abs() < 1e-15);
