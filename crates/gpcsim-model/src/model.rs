@@ -9,7 +9,10 @@ use crate::expr::{self, Ast, Function};
 use crate::overrides::{
     self, AppliedOverride, ModelNames, OverrideKind, Overrides, Resolved, TimeKey,
 };
-use gpcsim::distribution::{Beta, Distribution, DistributionError, Gamma, Normal, Uniform};
+use gpcsim::distribution::{
+    Beta, Distribution, DistributionError, Empirical, Exponential, Gamma, LogNormal, Normal,
+    Smoothing, Triangular, TruncatedNormal, Uniform, Weibull,
+};
 use gpcsim::input_map::{Correlation, CorrelationKind, Germ, InputMap};
 use gpcsim::integrate::{Integrator, SolverSettings};
 use gpcsim::system::{Input, StateInfo, System, TimeGrid, TimeGridError};
@@ -34,6 +37,22 @@ const NORMAL_KEYS: &[&str] = &["name", "distribution", "mean", "std"];
 const UNIFORM_KEYS: &[&str] = &["name", "distribution", "low", "high"];
 const GAMMA_KEYS: &[&str] = &["name", "distribution", "shape", "scale"];
 const BETA_KEYS: &[&str] = &["name", "distribution", "alpha", "beta", "low", "high"];
+const LOGNORMAL_KEYS: &[&str] = &["name", "distribution", "mu", "sigma"];
+/// `low` and `high` may be left out: an unbounded end (−∞, +∞).
+const TRUNCATED_NORMAL_KEYS: &[&str] = &["name", "distribution", "mean", "std", "low", "high"];
+const EXPONENTIAL_KEYS: &[&str] = &["name", "distribution", "rate"];
+const WEIBULL_KEYS: &[&str] = &["name", "distribution", "shape", "scale"];
+const TRIANGULAR_KEYS: &[&str] = &["name", "distribution", "low", "mode", "high"];
+/// `values = [...]`, or `file` (relative to the model file) and `column`; `smoothing` is
+/// `"none"` (the default: the data's own measure) or `"kde"`.
+const EMPIRICAL_KEYS: &[&str] = &[
+    "name",
+    "distribution",
+    "values",
+    "file",
+    "column",
+    "smoothing",
+];
 
 /// Where errors go: the file label and a location.
 struct Reporter<'a> {
@@ -87,6 +106,8 @@ struct RawInput {
     parameters: Vec<(&'static str, NumberOrText)>,
     /// The `germ` key (native when absent).
     germ: Germ,
+    /// An empirical input's data and smoothing.
+    empirical: Option<(Vec<f64>, Smoothing)>,
 }
 
 struct RawState {
@@ -211,6 +232,12 @@ impl Reporter<'_> {
             "uniform" => UNIFORM_KEYS,
             "gamma" => GAMMA_KEYS,
             "beta" => BETA_KEYS,
+            "lognormal" => LOGNORMAL_KEYS,
+            "truncated_normal" => TRUNCATED_NORMAL_KEYS,
+            "exponential" => EXPONENTIAL_KEYS,
+            "weibull" => WEIBULL_KEYS,
+            "triangular" => TRIANGULAR_KEYS,
+            "empirical" => EMPIRICAL_KEYS,
             _ => {
                 return Err(self.error(
                     Location::key(location, "distribution"),
@@ -236,9 +263,40 @@ impl Reporter<'_> {
             }
         };
         self.check_keys(&rest, keys, &location)?;
+        if distribution == "empirical" {
+            let empirical = Some(self.read_empirical(table, &location)?);
+            return Ok(RawInput {
+                location,
+                name,
+                distribution,
+                parameter_keys: &[],
+                parameters: Vec::new(),
+                germ,
+                empirical,
+            });
+        }
         let mut parameters = Vec::new();
         for &key in &keys[INPUT_KEYS.len()..] {
+            // A truncated normal's missing end is unbounded.
+            let unbounded = match key {
+                "low" => f64::NEG_INFINITY,
+                _ => f64::INFINITY,
+            };
+            if distribution == "truncated_normal"
+                && matches!(key, "low" | "high")
+                && !table.contains_key(key)
+            {
+                parameters.push((key, NumberOrText::Number(unbounded)));
+                continue;
+            }
             let value = self.required(table, key, &location)?;
+            // A truncated normal's end may also be written `-inf` / `inf`.
+            if distribution == "truncated_normal"
+                && matches!(value, Value::Float(v) if *v == unbounded)
+            {
+                parameters.push((key, NumberOrText::Number(unbounded)));
+                continue;
+            }
             parameters.push((
                 key,
                 self.number_or_text(value, Location::key(location.clone(), key))?,
@@ -251,6 +309,7 @@ impl Reporter<'_> {
             parameter_keys: &keys[INPUT_KEYS.len()..],
             parameters,
             germ,
+            empirical: None,
         })
     }
 
@@ -300,6 +359,106 @@ impl Reporter<'_> {
             }
         };
         Ok(Correlation::new(inputs, matrix, kind))
+    }
+
+    /// An empirical input's data (`values`, or `file` and `column`) and `smoothing`.
+    fn read_empirical(
+        &self,
+        table: &TomlTable,
+        location: &Table,
+    ) -> Result<(Vec<f64>, Smoothing), ModelError> {
+        let at = |key| Location::key(location.clone(), key);
+        let smoothing = match table.get("smoothing") {
+            None => Smoothing::None,
+            Some(v) => match self.string(v, at("smoothing"))?.as_str() {
+                "none" => Smoothing::None,
+                "kde" => Smoothing::Kde,
+                other => {
+                    return Err(self.error(
+                        at("smoothing"),
+                        ModelErrorKind::UnknownSmoothing {
+                            name: other.to_string(),
+                        },
+                    ));
+                }
+            },
+        };
+        let values = match (table.get("values"), table.get("file"), table.get("column")) {
+            (Some(values), None, None) => {
+                let Value::Array(items) = values else {
+                    return Err(self.wrong_type(at("values"), "an array of numbers", values));
+                };
+                let mut out = Vec::with_capacity(items.len());
+                for (i, item) in items.iter().enumerate() {
+                    match item {
+                        Value::Integer(v) => out.push(*v as f64),
+                        Value::Float(v) => out.push(*v),
+                        other => {
+                            return Err(self.error(
+                                at("values"),
+                                ModelErrorKind::EmpiricalValue {
+                                    row: i + 1,
+                                    text: other.to_string(),
+                                },
+                            ));
+                        }
+                    }
+                }
+                out
+            }
+            (None, Some(file), Some(column)) => {
+                let file = self.string(file, at("file"))?;
+                let column = self.string(column, at("column"))?;
+                self.read_data_column(&file, &column, &at("file"))?
+            }
+            _ => return Err(self.error(at("values"), ModelErrorKind::EmpiricalSource)),
+        };
+        Ok((values, smoothing))
+    }
+
+    /// The numbers of column `column` of the CSV file `file` (relative to the model file).
+    fn read_data_column(
+        &self,
+        file: &str,
+        column: &str,
+        location: &Location,
+    ) -> Result<Vec<f64>, ModelError> {
+        let base = std::path::Path::new(self.file).parent();
+        let path = base.map_or_else(|| std::path::PathBuf::from(file), |b| b.join(file));
+        let text = crate::read_file(&path)?;
+        let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+        let header: Vec<&str> = lines
+            .next()
+            .unwrap_or("")
+            .split(',')
+            .map(str::trim)
+            .collect();
+        let Some(index) = header.iter().position(|h| h.trim_matches('"') == column) else {
+            return Err(self.error(
+                location.clone(),
+                ModelErrorKind::MissingColumn {
+                    column: column.to_string(),
+                    file: path.display().to_string(),
+                },
+            ));
+        };
+        let mut values = Vec::new();
+        for (row, line) in lines.enumerate() {
+            let cell = line.split(',').nth(index).unwrap_or("").trim();
+            match cell.parse::<f64>() {
+                Ok(v) => values.push(v),
+                Err(_) => {
+                    return Err(self.error(
+                        location.clone(),
+                        ModelErrorKind::EmpiricalValue {
+                            row: row + 1,
+                            text: cell.to_string(),
+                        },
+                    ));
+                }
+            }
+        }
+        Ok(values)
     }
 
     fn read_state(&self, index: usize, table: &TomlTable) -> Result<RawState, ModelError> {
@@ -532,6 +691,15 @@ impl Compiler<'_> {
             "normal" => Normal::new(p(0), p(1)).map(Into::into),
             "uniform" => Uniform::new(p(0), p(1)).map(Into::into),
             "gamma" => Gamma::new(p(0), p(1)).map(Into::into),
+            "lognormal" => LogNormal::new(p(0), p(1)).map(Into::into),
+            "truncated_normal" => TruncatedNormal::new(p(0), p(1), p(2), p(3)).map(Into::into),
+            "exponential" => Exponential::new(p(0)).map(Into::into),
+            "weibull" => Weibull::new(p(0), p(1)).map(Into::into),
+            "triangular" => Triangular::new(p(0), p(1), p(2)).map(Into::into),
+            "empirical" => match &input.empirical {
+                Some((values, smoothing)) => Empirical::new(values, *smoothing).map(Into::into),
+                None => Err(DistributionError::TooFewDistinct { distinct: 0 }),
+            },
             _ => Beta::new(p(0), p(1), p(2), p(3)).map(Into::into),
         };
         result.map_err(|error| match overridden {

@@ -275,6 +275,7 @@ impl GaussRule {
             });
         }
         family.validate()?;
+        family.check_points(n)?;
         let rec = family.recurrence(n + 1);
         let (mut nodes, raw_weights) = golub_welsch(&rec, n)?;
         let mut phi = vec![0.0; n + 1];
@@ -379,6 +380,7 @@ fn describe(family: &Family) -> String {
         Family::Hermite | Family::Legendre => family.name().to_string(),
         Family::Laguerre { alpha } => format!("laguerre(alpha = {})", show(alpha)),
         Family::Jacobi { a, b } => format!("jacobi(a = {}, b = {})", show(a), show(b)),
+        Family::Custom(id) => format!("custom({})", id.label()),
     }
 }
 
@@ -565,7 +567,9 @@ mod tests {
             }
             // E[X^k] for Gamma(alpha+1, 1) = (alpha+1)(alpha+2)...(alpha+k)
             Family::Laguerre { alpha } => (1..=k).map(|j| alpha + f64::from(j)).product(),
-            Family::Jacobi { .. } => unreachable!("checked against dense quadrature instead"),
+            Family::Jacobi { .. } | Family::Custom(_) => {
+                unreachable!("checked against dense quadrature instead")
+            }
         }
     }
 

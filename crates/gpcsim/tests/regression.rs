@@ -669,3 +669,31 @@ fn ols_degree_auto_stays_determined() {
         }
     );
 }
+
+/// A lognormal (aPC) input's recurrence table bounds the degree: a fixed degree above it is
+/// refused, and the degree search stops there instead of fitting NaN polynomials.
+#[test]
+fn degrees_above_an_apc_familys_limit_are_refused_or_capped() {
+    use gpcsim::distribution::LogNormal;
+    let input: Distribution = LogNormal::new(0.0, 1.0).unwrap().into();
+    let limit = input
+        .family()
+        .max_points()
+        .expect("an aPC family has a limit");
+    let n = 60;
+    let x: Vec<f64> = (0..n)
+        .map(|i| input.inverse_cdf((i as f64 + 0.5) / n as f64).unwrap())
+        .collect();
+    let y: Vec<f64> = x.iter().map(|v| 1.0 + 0.5 * v).collect();
+    let fixed = settings(RegressionMethod::Ols, RegressionDegree::Fixed(limit + 1));
+    let err = regression::fit(&[input], &x, &y, 1, None, &fixed).unwrap_err();
+    assert!(matches!(err, RegressionError::Family(_)), "{err}");
+    let auto = settings(
+        RegressionMethod::Lars,
+        RegressionDegree::Auto { max: limit + 5 },
+    );
+    let fit = regression::fit(&[input], &x, &y, 1, None, &auto).unwrap();
+    assert!(fit.degree <= limit);
+    assert!(fit.degrees_tried.iter().all(|&(p, _)| p <= limit));
+    assert!((fit.pce.mean(0) - (1.0 + 0.5 * input.mean())).abs() < 1e-8 * input.mean());
+}

@@ -51,8 +51,9 @@
 //! negative.
 //!
 //! Jacobi inputs (and Laguerre) have Gauss and Leja rules only: Clenshaw–Curtis and Fejér are
-//! rules for the uniform measure, Genz–Keister for the normal one; asking otherwise is refused
-//! with [`SparseGridError::Unsupported`].
+//! rules for the uniform measure, Genz–Keister for the normal one; inputs of a custom (aPC)
+//! family have Gauss rules only (Leja's candidates need the closed-form density of an Askey
+//! family); asking otherwise is refused with [`SparseGridError::Unsupported`].
 //!
 //! ## Reference
 //! C. W. Clenshaw, A. R. Curtis, *A method for numerical integration on an automatic computer*,
@@ -248,7 +249,9 @@ impl RuleKind {
     /// Whether the family has rules for inputs of `family`.
     pub fn supports(self, family: &Family) -> bool {
         match self {
-            RuleKind::Gauss | RuleKind::Leja => true,
+            RuleKind::Gauss => true,
+            // Leja candidates need a closed-form density: the Askey families'.
+            RuleKind::Leja => !matches!(family, Family::Custom(_)),
             RuleKind::ClenshawCurtis | RuleKind::Fejer => matches!(family, Family::Legendre),
             RuleKind::GenzKeister => matches!(family, Family::Hermite),
         }
@@ -256,7 +259,8 @@ impl RuleKind {
 
     fn supported(self) -> &'static str {
         match self {
-            RuleKind::Gauss | RuleKind::Leja => "all",
+            RuleKind::Gauss => "all",
+            RuleKind::Leja => "the Askey families (normal, uniform, gamma, beta)",
             RuleKind::ClenshawCurtis | RuleKind::Fejer => "uniform (Legendre)",
             RuleKind::GenzKeister => "normal (Hermite)",
         }
@@ -579,6 +583,8 @@ fn log_density(family: &Family, x: f64) -> f64 {
                 f64::NEG_INFINITY
             }
         }
+        // Refused by `RuleKind::supports` before any Leja sequence is built.
+        Family::Custom(_) => f64::NEG_INFINITY,
         Family::Jacobi { a, b } => {
             if x.abs() < 1.0 {
                 a * (1.0 - x).ln() + b * (1.0 + x).ln()
@@ -601,7 +607,7 @@ fn leja_sequence(family: &Family, m: usize) -> Vec<f64> {
             -(2.0 * (2.0 * MAX_LEJA_POINTS as f64 + 4.0)).sqrt() - 4.0,
             0.0,
         ),
-        Family::Legendre | Family::Jacobi { .. } => (-1.0, 1.0),
+        Family::Legendre | Family::Jacobi { .. } | Family::Custom(_) => (-1.0, 1.0),
         Family::Laguerre { alpha } => (
             0.0,
             4.0 * MAX_LEJA_POINTS as f64 + 2.0 * alpha.max(0.0) + 20.0,

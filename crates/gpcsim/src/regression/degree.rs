@@ -17,6 +17,7 @@ use super::{
     RegressionSettings, SelectedTerms, WORSE_IN_A_ROW, lars, ols, projection,
 };
 use crate::basis::Basis;
+use crate::family::Family;
 use crate::pce::Pce;
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -84,8 +85,19 @@ pub fn fit_validated(
     let (degrees, auto) = match settings.degree {
         RegressionDegree::Fixed(p) => (p..=p, false),
         RegressionDegree::Auto { max: 0 } => return Err(RegressionError::ZeroMaxDegree),
-        RegressionDegree::Auto { max } => (1..=max, true),
+        RegressionDegree::Auto { max } => {
+            // An aPC family's recurrence table bounds the degree its polynomials are accurate to.
+            let limit = data
+                .families
+                .iter()
+                .filter_map(Family::max_points)
+                .fold(max, usize::min);
+            (1..=limit.max(1), true)
+        }
     };
+    for family in &data.families {
+        family.check_points(*degrees.end())?;
+    }
     let mut best: Option<(usize, f64, DegreeFit)> = None;
     let mut tried = Vec::new();
     let mut worse = 0;

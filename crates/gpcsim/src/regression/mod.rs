@@ -349,6 +349,9 @@ pub enum RegressionError {
     /// The candidate basis was refused (q outside (0, 1], too many terms).
     #[error(transparent)]
     Basis(#[from] BasisError),
+    /// The degree is above what an input's (aPC) family is accurate to.
+    #[error(transparent)]
+    Family(#[from] crate::family::FamilyError),
 }
 
 /// Fits a PCE of `outputs` outputs to the points `x` (N×d, row-major, physical units, d =

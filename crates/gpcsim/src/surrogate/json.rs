@@ -8,7 +8,10 @@ use super::{
     ErrorMeasures, FORMAT_VERSION, NamedInput, Surrogate, SurrogateError, SurrogateSource,
 };
 use crate::basis::Basis;
-use crate::distribution::{Beta, Distribution, Gamma, Normal, Uniform};
+use crate::distribution::{
+    Beta, Distribution, Empirical, Exponential, Gamma, LogNormal, Normal, Triangular,
+    TruncatedNormal, Uniform, Weibull,
+};
 use crate::family::Family;
 use crate::pce::Pce;
 use serde::{Deserialize, Serialize};
@@ -36,6 +39,19 @@ pub(crate) struct InputDoc {
     pub low: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub high: Option<f64>,
+    // Keys of the distributions beyond Askey; optional, so every older file still reads.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mu: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mode: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub values: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub smoothing: Option<String>,
     pub family: String,
 }
 
@@ -78,6 +94,7 @@ pub(crate) fn family_text(f: Family) -> String {
         Family::Hermite | Family::Legendre => f.name().to_string(),
         Family::Laguerre { alpha } => format!("laguerre(alpha={alpha})"),
         Family::Jacobi { a, b } => format!("jacobi(a={a}, b={b})"),
+        Family::Custom(id) => format!("apc({})", id.label()),
     }
 }
 
@@ -93,6 +110,12 @@ pub(crate) fn input_doc(input: &NamedInput) -> InputDoc {
         beta: None,
         low: None,
         high: None,
+        mu: None,
+        sigma: None,
+        rate: None,
+        mode: None,
+        values: None,
+        smoothing: None,
         family: family_text(input.distribution.family()),
     };
     match input.distribution {
@@ -113,6 +136,40 @@ pub(crate) fn input_doc(input: &NamedInput) -> InputDoc {
             (doc.alpha, doc.beta) = (Some(b.alpha()), Some(b.beta()));
             (doc.low, doc.high) = (Some(b.low()), Some(b.high()));
         }
+        Distribution::LogNormal(d) => {
+            doc.distribution = "lognormal".into();
+            (doc.mu, doc.sigma) = (Some(d.mu()), Some(d.sigma()));
+        }
+        Distribution::TruncatedNormal(d) => {
+            doc.distribution = "truncated_normal".into();
+            (doc.mean, doc.std) = (Some(d.location()), Some(d.scale()));
+            // JSON has no infinity: an unbounded end is left out.
+            doc.low = Some(d.low()).filter(|v| v.is_finite());
+            doc.high = Some(d.high()).filter(|v| v.is_finite());
+        }
+        Distribution::Exponential(d) => {
+            doc.distribution = "exponential".into();
+            doc.rate = Some(d.rate());
+        }
+        Distribution::Weibull(d) => {
+            doc.distribution = "weibull".into();
+            (doc.shape, doc.scale) = (Some(d.shape()), Some(d.scale()));
+        }
+        Distribution::Triangular(d) => {
+            doc.distribution = "triangular".into();
+            (doc.low, doc.mode, doc.high) = (Some(d.low()), Some(d.mode()), Some(d.high()));
+        }
+        Distribution::Empirical(d) => {
+            doc.distribution = "empirical".into();
+            doc.values = Some(d.values().to_vec());
+            doc.smoothing = Some(
+                match d.smoothing() {
+                    crate::distribution::Smoothing::None => "none",
+                    crate::distribution::Smoothing::Kde => "kde",
+                }
+                .into(),
+            );
+        }
     }
     doc
 }
@@ -127,12 +184,29 @@ pub(crate) fn read_input(doc: &InputDoc) -> Result<NamedInput, SurrogateError> {
         ("beta", doc.beta),
         ("low", doc.low),
         ("high", doc.high),
+        ("mu", doc.mu),
+        ("sigma", doc.sigma),
+        ("rate", doc.rate),
+        ("mode", doc.mode),
     ];
+    // Keys a distribution may leave out (a truncated normal's unbounded ends).
+    if doc.distribution == "empirical" {
+        return read_empirical(doc);
+    }
+    let optional: &[&'static str] = match doc.distribution.as_str() {
+        "truncated_normal" => &["low", "high"],
+        _ => &[],
+    };
     let needs: &[&'static str] = match doc.distribution.as_str() {
         "normal" => &["mean", "std"],
         "uniform" => &["low", "high"],
         "gamma" => &["shape", "scale"],
         "beta" => &["alpha", "beta", "low", "high"],
+        "lognormal" => &["mu", "sigma"],
+        "truncated_normal" => &["mean", "std", "low", "high"],
+        "exponential" => &["rate"],
+        "weibull" => &["shape", "scale"],
+        "triangular" => &["low", "mode", "high"],
         other => {
             return Err(SurrogateError::UnknownDistribution {
                 input: doc.name.clone(),
@@ -144,6 +218,7 @@ pub(crate) fn read_input(doc: &InputDoc) -> Result<NamedInput, SurrogateError> {
     for &(parameter, value) in &given {
         match (needs.contains(&parameter), value) {
             (true, Some(v)) => values.push(v),
+            (true, None) if optional.contains(&parameter) => {}
             (true, None) => {
                 return Err(SurrogateError::MissingParameter {
                     input: doc.name.clone(),
@@ -172,12 +247,63 @@ pub(crate) fn read_input(doc: &InputDoc) -> Result<NamedInput, SurrogateError> {
         "normal" => Normal::new(p("mean"), p("std")).map(Into::into),
         "uniform" => Uniform::new(p("low"), p("high")).map(Into::into),
         "gamma" => Gamma::new(p("shape"), p("scale")).map(Into::into),
+        "lognormal" => LogNormal::new(p("mu"), p("sigma")).map(Into::into),
+        "truncated_normal" => {
+            let low = doc.low.unwrap_or(f64::NEG_INFINITY);
+            let high = doc.high.unwrap_or(f64::INFINITY);
+            TruncatedNormal::new(p("mean"), p("std"), low, high).map(Into::into)
+        }
+        "exponential" => Exponential::new(p("rate")).map(Into::into),
+        "weibull" => Weibull::new(p("shape"), p("scale")).map(Into::into),
+        "triangular" => Triangular::new(p("low"), p("mode"), p("high")).map(Into::into),
         _ => Beta::new(p("alpha"), p("beta"), p("low"), p("high")).map(Into::into),
     }
     .map_err(|source| SurrogateError::Distribution {
         input: doc.name.clone(),
         source,
     })?;
+    let expected = family_text(distribution.family());
+    if doc.family != expected {
+        return Err(SurrogateError::FamilyMismatch {
+            input: doc.name.clone(),
+            found: doc.family.clone(),
+            expected,
+        });
+    }
+    Ok(NamedInput {
+        name: doc.name.clone(),
+        distribution,
+    })
+}
+
+/// An empirical input: its `values` and `smoothing`, no other parameter.
+fn read_empirical(doc: &InputDoc) -> Result<NamedInput, SurrogateError> {
+    let missing = |parameter| SurrogateError::MissingParameter {
+        input: doc.name.clone(),
+        distribution: doc.distribution.clone(),
+        parameter,
+    };
+    let values = doc.values.as_ref().ok_or_else(|| missing("values"))?;
+    let smoothing = match doc
+        .smoothing
+        .as_deref()
+        .ok_or_else(|| missing("smoothing"))?
+    {
+        "none" => crate::distribution::Smoothing::None,
+        "kde" => crate::distribution::Smoothing::Kde,
+        other => {
+            return Err(SurrogateError::UnknownDistribution {
+                input: doc.name.clone(),
+                name: format!("empirical with smoothing \"{other}\""),
+            });
+        }
+    };
+    let distribution: Distribution = Empirical::new(values, smoothing)
+        .map_err(|source| SurrogateError::Distribution {
+            input: doc.name.clone(),
+            source,
+        })?
+        .into();
     let expected = family_text(distribution.family());
     if doc.family != expected {
         return Err(SurrogateError::FamilyMismatch {
@@ -392,4 +518,77 @@ pub(crate) fn write_surrogate(s: &Surrogate) -> String {
     });
     fields.push(format!("\"outputs\": {}", lines(outputs, 2)));
     object(&fields)
+}
+
+#[cfg(test)]
+mod distribution_tests {
+    use super::*;
+
+    #[test]
+    fn every_distribution_round_trips_through_its_document() {
+        let cases: Vec<Distribution> = vec![
+            Normal::new(1.0, 0.5).unwrap().into(),
+            Uniform::new(0.0, 2.0).unwrap().into(),
+            Gamma::new(2.0, 0.5).unwrap().into(),
+            Beta::new(2.0, 3.0, -1.0, 1.0).unwrap().into(),
+            LogNormal::new(0.1, 0.3).unwrap().into(),
+            TruncatedNormal::new(0.0, 1.0, -0.5, f64::INFINITY)
+                .unwrap()
+                .into(),
+            TruncatedNormal::new(0.0, 1.0, f64::NEG_INFINITY, 1.5)
+                .unwrap()
+                .into(),
+            Exponential::new(3.0).unwrap().into(),
+            Weibull::new(1.5, 2.0).unwrap().into(),
+            Triangular::new(0.0, 0.2, 1.0).unwrap().into(),
+            Empirical::new(
+                &[0.5, 1.0, 1.0, 2.5, 4.0],
+                crate::distribution::Smoothing::None,
+            )
+            .unwrap()
+            .into(),
+            Empirical::new(
+                &[0.5, 1.0, 1.0, 2.5, 4.0],
+                crate::distribution::Smoothing::Kde,
+            )
+            .unwrap()
+            .into(),
+        ];
+        for distribution in cases {
+            let input = NamedInput {
+                name: "x".into(),
+                distribution,
+            };
+            // Through JSON text: no infinity is written.
+            let text = serde_json::to_string(&input_doc(&input)).unwrap();
+            assert!(!text.contains("null"), "{text}");
+            let doc: InputDoc = serde_json::from_str(&text).unwrap();
+            let back = read_input(&doc).unwrap();
+            assert_eq!(back.distribution, distribution, "{text}");
+            assert_eq!(back.distribution.family(), distribution.family());
+        }
+        // A lognormal document with a family text that does not match is refused.
+        let mut doc = input_doc(&NamedInput {
+            name: "x".into(),
+            distribution: LogNormal::new(0.0, 0.3).unwrap().into(),
+        });
+        doc.family = "hermite".into();
+        assert!(matches!(
+            read_input(&doc),
+            Err(SurrogateError::FamilyMismatch { .. })
+        ));
+        // A weibull without its scale names the missing key.
+        let mut doc = input_doc(&NamedInput {
+            name: "x".into(),
+            distribution: Weibull::new(1.5, 2.0).unwrap().into(),
+        });
+        doc.scale = None;
+        assert!(matches!(
+            read_input(&doc),
+            Err(SurrogateError::MissingParameter {
+                parameter: "scale",
+                ..
+            })
+        ));
+    }
 }
