@@ -499,11 +499,9 @@ impl Collocation {
         if dims == 0 {
             return Err(CollocationError::NoInputs);
         }
-        let families: Vec<Family> = system
-            .inputs
-            .iter()
-            .map(|i| i.distribution.family())
-            .collect();
+        // The grid is over the germ; the inputs are x = T(ξ) (exact for any input map).
+        let map = problem.input_map();
+        let families: Vec<Family> = map.germ_families();
         let basis = Arc::new(Basis::total_degree(dims, self.degree)?);
         let n = plan.states();
         let recorded = plan.recorded_len();
@@ -513,8 +511,9 @@ impl Collocation {
             let lanes = xi.len() / d;
             let mut inputs = vec![0.0; d * lanes];
             for l in 0..lanes {
-                for (j, input) in system.inputs.iter().enumerate() {
-                    inputs[j * lanes + l] = input.distribution.from_standard(xi[l * d + j]);
+                let point = &xi[l * d..(l + 1) * d];
+                for j in 0..d {
+                    inputs[j * lanes + l] = map.input(j, point);
                 }
             }
             let mut values = vec![vec![0.0; recorded * n]; lanes];
