@@ -213,7 +213,12 @@ pub fn smolyak_rule(
             break;
         }
     }
-    // Drop nodes whose merged weight cancelled exactly.
+    Ok(without_cancelled(&nodes, &weights, d))
+}
+
+/// The merged nodes as a rule, without those whose weights cancelled exactly (a structural
+/// zero of the combination, not a threshold).
+fn without_cancelled(nodes: &[f64], weights: &[f64], d: usize) -> TensorRule {
     let mut rule = TensorRule {
         nodes: Vec::with_capacity(nodes.len()),
         weights: Vec::with_capacity(weights.len()),
@@ -225,7 +230,7 @@ pub fn smolyak_rule(
             rule.weights.push(w);
         }
     }
-    Ok(rule)
+    rule
 }
 
 /// Upper bound on the nodes of the isotropic Smolyak grid of `kind` (before merging):
@@ -376,18 +381,7 @@ pub fn combine(
             }
         }
     }
-    let mut rule = TensorRule {
-        nodes: Vec::with_capacity(nodes.len()),
-        weights: Vec::with_capacity(weights.len()),
-        dims: d,
-    };
-    for (qn, &w) in weights.iter().enumerate() {
-        if w != 0.0 {
-            rule.nodes.extend_from_slice(&nodes[qn * d..(qn + 1) * d]);
-            rule.weights.push(w);
-        }
-    }
-    Ok(rule)
+    Ok(without_cancelled(&nodes, &weights, d))
 }
 
 /// The isotropic Smolyak grid of level `level ≥ 0` on 1-D rules of `kind` (the combination
