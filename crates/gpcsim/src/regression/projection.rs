@@ -45,7 +45,7 @@ pub fn fit(basis: &Basis, data: &Data) -> Result<Vec<SelectedTerms>, RegressionE
                 .collect()
         })
         .collect();
-    let hat = weighted_hat(basis, data);
+    let hat = weighted_hat(&psi, m, data);
     Ok(coefficients
         .into_iter()
         .enumerate()
@@ -83,17 +83,22 @@ pub fn fit(basis: &Basis, data: &Data) -> Result<Vec<SelectedTerms>, RegressionE
         .collect())
 }
 
-/// The QR of `W̃^½Ψ` and `√w̃`, when the weights allow it and the columns are independent.
-fn weighted_hat(basis: &Basis, data: &Data) -> Option<(IncrementalQr, Vec<f64>)> {
+/// The QR of `W̃^½Ψ` and `√w̃`, when the weights allow it and the columns are independent;
+/// `psi` is the unscaled design matrix (column-major, `m` columns), scaled here row by row
+/// (the same product `design_matrix::build` forms with a row scale).
+fn weighted_hat(psi: &[f64], m: usize, data: &Data) -> Option<(IncrementalQr, Vec<f64>)> {
     let scale = design_matrix::row_scale(data)?;
-    let (n, m) = (data.samples, basis.len());
+    let n = data.samples;
     if n < m {
         return None;
     }
-    let psi = design_matrix::build(basis, data, Some(&scale));
     let mut qr = IncrementalQr::new(n);
+    let mut column = vec![0.0; n];
     for a in 0..m {
-        qr.push(&psi[a * n..(a + 1) * n]).ok()?;
+        for (i, c) in column.iter_mut().enumerate() {
+            *c = scale[i] * psi[a * n + i];
+        }
+        qr.push(&column).ok()?;
     }
     Some((qr, scale))
 }
