@@ -11,7 +11,7 @@
 
 use super::TensorBuilder;
 use super::storage::{RowBlock, SparseTensor};
-use super::walk::RowScratch;
+use super::walk::{RowScratch, Sink};
 use rayon::prelude::*;
 
 /// Most blocks of a build: enough for work stealing to even out rows of very different sizes
@@ -27,6 +27,9 @@ impl TensorBuilder<'_> {
     /// Builds the tensor (blocks of rows in parallel), whatever its size; see
     /// [`TensorBuilder::build_with_limit`].
     pub fn build(&self) -> SparseTensor {
+        if self.symmetric_leading_pair() {
+            return self.build_symmetric4();
+        }
         let order = self.slots.len();
         let dims = self.slots[0].dims();
         let rows = self.slots[0].len();
@@ -53,10 +56,11 @@ impl TensorBuilder<'_> {
                     let mut lens = Vec::with_capacity(range.len());
                     for i in range {
                         let before = values.len();
-                        self.visit_row(i, scratch, &mut |idx, v| {
-                            push_indices(&mut others, idx);
-                            values.push(v);
-                        });
+                        let mut sink = BlockSink {
+                            others: &mut others,
+                            values: &mut values,
+                        };
+                        self.visit_row(i, scratch, &mut sink);
                         lens.push(values.len() - before);
                     }
                     *hint = values.len();
@@ -103,5 +107,39 @@ fn push_indices(out: &mut Vec<u32>, idx: &[u32]) {
         [a, b] => out.extend_from_slice(&[a, b]),
         [a, b, c] => out.extend_from_slice(&[a, b, c]),
         _ => out.extend_from_slice(idx),
+    }
+}
+
+/// A block's two vectors as the sink of its rows' entries.
+struct BlockSink<'b> {
+    others: &'b mut Vec<u32>,
+    values: &'b mut Vec<f64>,
+}
+
+impl Sink for BlockSink<'_> {
+    #[inline(always)]
+    fn entry(&mut self, others: &[u32], value: f64) {
+        push_indices(self.others, others);
+        self.values.push(value);
+    }
+    #[inline(always)]
+    fn entries3(&mut self, n: usize, mut at: impl FnMut(usize) -> ([u32; 3], f64)) {
+        // One capacity check for the run, then plain stores.
+        self.others.reserve(3 * n);
+        self.values.reserve(n);
+        let others = &mut self.others.spare_capacity_mut()[..3 * n];
+        let values = &mut self.values.spare_capacity_mut()[..n];
+        for (e, (slot, value)) in others.chunks_exact_mut(3).zip(values).enumerate() {
+            let (idx, x) = at(e);
+            slot[0].write(idx[0]);
+            slot[1].write(idx[1]);
+            slot[2].write(idx[2]);
+            value.write(x);
+        }
+        // SAFETY: the first 3n spare indices and n spare values were just written.
+        unsafe {
+            self.others.set_len(self.others.len() + 3 * n);
+            self.values.set_len(self.values.len() + n);
+        }
     }
 }

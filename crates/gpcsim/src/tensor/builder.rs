@@ -50,9 +50,25 @@ pub struct TensorBuilder<'a> {
 /// Nonzero 1-D factors for the last two slots given the others' degrees.
 #[derive(Debug, Clone, Default)]
 pub(super) struct PairList {
+    /// The nonzero pairs, sorted by k, then l.
     pub(super) entries: Vec<(u16, u16, f64)>,
+    /// Entries with `k` are `k_start[k]..k_start[k + 1]` (`pk + 2` starts).
+    pub(super) k_start: Vec<u32>,
+    /// `within[a (pl + 1) + b]`: the entries with `k <= a` and `l <= b`.
+    pub(super) within: Vec<u32>,
+    /// The largest degrees `pk`, `pl` of the two slots.
+    pub(super) top: (usize, usize),
     pub(super) min_k: usize,
     pub(super) min_l: usize,
+}
+
+impl PairList {
+    /// The entries with `k <= room_k` and `l <= room_l`.
+    #[inline(always)]
+    pub(super) fn count_within(&self, room_k: usize, room_l: usize) -> usize {
+        let (pk, pl) = self.top;
+        self.within[room_k.min(pk) * (pl + 1) + room_l.min(pl)] as usize
+    }
 }
 
 impl<'a> TensorBuilder<'a> {
@@ -271,10 +287,14 @@ impl<'a> TensorBuilder<'a> {
                         let base = prefix * block;
                         let mut list = PairList {
                             entries: Vec::new(),
+                            k_start: Vec::with_capacity(pk + 2),
+                            within: vec![0; (pk + 1) * (pl + 1)],
+                            top: (pk, pl),
                             min_k: usize::MAX,
                             min_l: usize::MAX,
                         };
                         for k in 0..=pk {
+                            list.k_start.push(list.entries.len() as u32);
                             for l in 0..=pl {
                                 let v = table[base + k * self.strides[order - 2] + l];
                                 // Structural zeros were never computed; exact zeros are dropped too.
@@ -282,6 +302,14 @@ impl<'a> TensorBuilder<'a> {
                                     list.entries.push((k as u16, l as u16, v));
                                     list.min_k = list.min_k.min(k);
                                     list.min_l = list.min_l.min(l);
+                                }
+                            }
+                        }
+                        list.k_start.push(list.entries.len() as u32);
+                        for &(k, l, _) in &list.entries {
+                            for a in k as usize..=pk {
+                                for b in l as usize..=pl {
+                                    list.within[a * (pl + 1) + b] += 1;
                                 }
                             }
                         }
@@ -319,7 +347,7 @@ impl<'a> TensorBuilder<'a> {
                     |scratch, s| {
                         let i = s * rows / sample;
                         let mut count = 0u64;
-                        self.visit_row(i, scratch, &mut |_, _| count += 1);
+                        self.visit_row(i, scratch, &mut |_: &[u32], _: f64| count += 1);
                         count
                     },
                 )
@@ -345,7 +373,7 @@ impl<'a> TensorBuilder<'a> {
                 *p = (((state >> 32) * self.slots[s].len() as u64) >> 32) as usize;
             }
             let mut count = 0u64;
-            self.visit_prefix(&prefix, &mut scratch, &mut |_, _| count += 1);
+            self.visit_prefix(&prefix, &mut scratch, &mut |_: &[u32], _: f64| count += 1);
             total += count;
             taken += 1;
         }

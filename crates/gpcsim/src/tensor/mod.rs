@@ -39,6 +39,7 @@ mod builder;
 #[cfg(test)]
 mod reference;
 mod storage;
+mod symmetric;
 mod walk;
 
 pub use builder::TensorBuilder;
@@ -367,6 +368,18 @@ mod tests {
         assert_same_as_reference(&[h, leg, jac], &[&p, &p, &hyp]);
         assert_same_as_reference(&[h, leg, jac], &[&hyp, &p, &hyp, &p]);
         assert_same_as_reference(&[h, leg, jac], &[&p, &p, &p, &hyp]);
+        assert_same_as_reference(&[h, leg, jac], &[&hyp, &hyp, &p, &q]);
+        // Which of these took the fourth-order path that walks half the rows (slots 0 and 1
+        // alike) and which the general one.
+        let symmetric =
+            |f: &[Family], s: &[&Basis]| TensorBuilder::new(f, s).unwrap().symmetric_leading_pair();
+        let b4 = Basis::total_degree(4, 5).unwrap();
+        assert!(symmetric(&[h; 4], &[&b4, &b4, &b4, &b4]));
+        assert!(symmetric(&[lag, lag, jac], &[&p, &p, &q, &p]));
+        assert!(symmetric(&[h, leg, jac], &[&hyp, &hyp, &p, &q]));
+        assert!(!symmetric(&[h, lag, leg], &[&q, &p, &p, &q]));
+        assert!(!symmetric(&[h, leg, jac], &[&hyp, &p, &hyp, &p]));
+        assert!(!symmetric(&[h, leg, jac], &[&p, &p, &q]));
     }
 
     #[test]

@@ -14,12 +14,7 @@ use crate::basis::Basis;
 impl TensorBuilder<'_> {
     /// Calls `f(others, value)` for every structural nonzero of output row `i`, in order of the
     /// other slots' indices as enumerated (slot 1 ascending, then the later slots).
-    pub(super) fn visit_row(
-        &self,
-        i: usize,
-        scratch: &mut RowScratch,
-        f: &mut impl FnMut(&[u32], f64),
-    ) {
+    pub(super) fn visit_row(&self, i: usize, scratch: &mut RowScratch, f: &mut impl Sink) {
         if self.sparse_rows {
             self.visit_row3(i, scratch, f);
             return;
@@ -35,13 +30,38 @@ impl TensorBuilder<'_> {
         self.visit_middle(1, scratch, f);
     }
 
+    /// Order 4 (pair lists): the entries of row `i` whose slot-1 index is `j`, as
+    /// [`TensorBuilder::visit_row`] calls them.
+    pub(super) fn visit_segment4(
+        &self,
+        i: usize,
+        j: usize,
+        scratch: &mut RowScratch,
+        f: &mut impl Sink,
+    ) {
+        let dims = scratch.dims;
+        let alpha = self.slots[0].multi_index(i);
+        let beta = self.slots[1].multi_index(j);
+        for d in 0..dims {
+            let (a, b) = (alpha[d] as usize, beta[d] as usize);
+            scratch.sums[d] = a;
+            scratch.maxs[d] = a;
+            scratch.flats[d] = a * self.strides[0];
+            scratch.sums[dims + d] = a + b;
+            scratch.maxs[dims + d] = a.max(b);
+            scratch.flats[dims + d] = a * self.strides[0] + b * self.strides[1];
+        }
+        scratch.idx[0] = j as u32;
+        self.visit_pair(scratch, f);
+    }
+
     /// [`TensorBuilder::visit_row`] of order 3 over total-degree slots 1 and 2 when
     /// `⟨φ₀ φ₀ φ₀⟩` is exactly 1.0 in every family ([`TensorBuilder::sparse_rows`]): for each
     /// slot-1 term j within reach ([`near_terms`]), the last slot is walked over the dimensions
     /// where row i's or term j's degree is nonzero only. Elsewhere its degree is forced to 0
     /// with the factor 1.0, so the entries, their order and their values are those of the
     /// dense walk; a row costs its nonzero dimensions, not all n, per term j.
-    fn visit_row3(&self, i: usize, scratch: &mut RowScratch, f: &mut impl FnMut(&[u32], f64)) {
+    fn visit_row3(&self, i: usize, scratch: &mut RowScratch, f: &mut impl Sink) {
         let dims = scratch.dims;
         let (Some((compositions, degree_start)), Some(run_shares)) =
             (self.slots[2].ranking(), self.run_shares.as_deref())
@@ -130,7 +150,7 @@ impl TensorBuilder<'_> {
             };
             walk.run(&mut |position, value| {
                 idx[1] = position as u32;
-                f(idx, value);
+                f.entry(idx, value);
             });
         }
         scratch.near = near;
@@ -142,7 +162,7 @@ impl TensorBuilder<'_> {
         &self,
         prefix: &[usize],
         scratch: &mut RowScratch,
-        f: &mut impl FnMut(&[u32], f64),
+        f: &mut impl Sink,
     ) {
         let dims = scratch.dims;
         for (slot, &j) in prefix.iter().enumerate() {
@@ -171,7 +191,7 @@ impl TensorBuilder<'_> {
         self.visit_last(scratch, f);
     }
 
-    fn visit_middle(&self, slot: usize, scratch: &mut RowScratch, f: &mut impl FnMut(&[u32], f64)) {
+    fn visit_middle(&self, slot: usize, scratch: &mut RowScratch, f: &mut impl Sink) {
         let last = self.slots.len() - 1;
         if slot == last {
             self.visit_last(scratch, f);
@@ -239,7 +259,7 @@ impl TensorBuilder<'_> {
         }
     }
 
-    fn visit_last(&self, scratch: &mut RowScratch, f: &mut impl FnMut(&[u32], f64)) {
+    fn visit_last(&self, scratch: &mut RowScratch, f: &mut impl Sink) {
         let last = self.slots.len() - 1;
         let dims = scratch.dims;
         let level = (last - 1) * dims;
@@ -308,7 +328,7 @@ impl TensorBuilder<'_> {
             };
             walk.run(&mut |position, value| {
                 idx[last - 1] = position as u32;
-                f(idx, value);
+                f.entry(idx, value);
             });
             return;
         }
@@ -338,12 +358,12 @@ impl TensorBuilder<'_> {
         };
         walk.visit(dims, 0, 1.0, 0, &mut |position, value| {
             idx[last - 1] = position as u32;
-            f(idx, value);
+            f.entry(idx, value);
         });
     }
 
     /// Enumerates the last two slots together from the per-dimension pair lists.
-    fn visit_pair(&self, scratch: &mut RowScratch, f: &mut impl FnMut(&[u32], f64)) {
+    fn visit_pair(&self, scratch: &mut RowScratch, f: &mut impl Sink) {
         let lists = self
             .pair_lists
             .as_ref()
@@ -393,10 +413,100 @@ impl TensorBuilder<'_> {
             k,
             l,
         };
+        if order == 4 {
+            // The entry's indices in a local array, not written into `idx` and read back (a
+            // wide read of just-written narrow stores cannot be forwarded and stalls), and the
+            // deepest level's runs handed to the sink whole.
+            let mut emit = Order4 { j: idx[0], sink: f };
+            walk.visit(dims, (0, 0), 1.0, (0, 0), &mut emit);
+            return;
+        }
         walk.visit(dims, (0, 0), 1.0, (0, 0), &mut |rk, rl, value| {
             idx[order - 3] = rk as u32;
             idx[order - 2] = rl as u32;
-            f(idx, value);
+            f.entry(idx, value);
+        });
+    }
+}
+
+/// Where a row's entries go: `entry(others, value)` one at a time, or (order 4) runs of
+/// entries at once, which a sink writing into vectors stores without a capacity check each.
+pub(super) trait Sink {
+    /// Whether the sink only counts entries (then [`Sink::count`] may replace their calls).
+    const COUNT_ONLY: bool = false;
+    /// One entry: the indices of slots `1..m` and the value.
+    fn entry(&mut self, others: &[u32], value: f64);
+    /// `n` entries not enumerated one by one (only called where [`Sink::COUNT_ONLY`]).
+    #[inline(always)]
+    fn count(&mut self, n: usize) {
+        debug_assert!(
+            Self::COUNT_ONLY && n == 0,
+            "entries skipped by a sink that stores them"
+        );
+    }
+    /// `n` consecutive entries of a fourth-order tensor, the e-th `at(e)`.
+    #[inline(always)]
+    fn entries3(&mut self, n: usize, mut at: impl FnMut(usize) -> ([u32; 3], f64)) {
+        for e in 0..n {
+            let (others, value) = at(e);
+            self.entry(&others, value);
+        }
+    }
+}
+
+impl<F: FnMut(&[u32], f64)> Sink for F {
+    #[inline(always)]
+    fn entry(&mut self, others: &[u32], value: f64) {
+        self(others, value)
+    }
+}
+
+/// What a [`PairWalk`] emits: pairs of ranks (k, l) with their value, or runs of pairs of one
+/// k rank.
+trait PairEmit {
+    /// As [`Sink::COUNT_ONLY`].
+    const COUNT_ONLY: bool = false;
+    fn pair(&mut self, rk: usize, rl: usize, value: f64);
+    #[inline(always)]
+    fn count(&mut self, _n: usize) {}
+    #[inline(always)]
+    fn run(&mut self, rk: usize, n: usize, mut at: impl FnMut(usize) -> (usize, f64)) {
+        for e in 0..n {
+            let (rl, value) = at(e);
+            self.pair(rk, rl, value);
+        }
+    }
+}
+
+impl<F: FnMut(usize, usize, f64)> PairEmit for F {
+    #[inline(always)]
+    fn pair(&mut self, rk: usize, rl: usize, value: f64) {
+        self(rk, rl, value)
+    }
+}
+
+/// The entries `(j, k, l)` of a fourth-order row for slot-1 term `j`.
+struct Order4<'s, S> {
+    j: u32,
+    sink: &'s mut S,
+}
+
+impl<S: Sink> PairEmit for Order4<'_, S> {
+    const COUNT_ONLY: bool = S::COUNT_ONLY;
+    #[inline(always)]
+    fn count(&mut self, n: usize) {
+        self.sink.count(n);
+    }
+    #[inline(always)]
+    fn pair(&mut self, rk: usize, rl: usize, value: f64) {
+        self.sink.entry(&[self.j, rk as u32, rl as u32], value);
+    }
+    #[inline(always)]
+    fn run(&mut self, rk: usize, n: usize, mut at: impl FnMut(usize) -> (usize, f64)) {
+        let j = self.j;
+        self.sink.entries3(n, |e| {
+            let (rl, value) = at(e);
+            ([j, rk as u32, rl as u32], value)
         });
     }
 }
@@ -446,6 +556,103 @@ fn finish_rank(
     }
 }
 
+/// The rank share of dimension 0 of a total-degree basis ([`rank_share`] with `d = 0`).
+#[inline(always)]
+fn share_ranked(compositions: &[Vec<usize>], dims: usize, suffix: usize) -> usize {
+    if dims > 1 && suffix > 0 {
+        compositions[suffix - 1][dims - 1]
+    } else {
+        0
+    }
+}
+
+/// The deepest level of a [`PairWalk`] over total-degree bases: dimension 0's pairs within the
+/// rooms left, by groups of equal k (so that a pair past the room of l ends its group).
+struct Leaf<'t> {
+    start_k: &'t [usize],
+    start_l: &'t [usize],
+    room: (usize, usize),
+}
+
+impl Leaf<'_> {
+    #[inline(always)]
+    fn emit<E: PairEmit>(
+        &self,
+        list: &PairList,
+        suffix: (usize, usize),
+        partial: f64,
+        rank: (usize, usize),
+        emit: &mut E,
+    ) {
+        let (room_k, room_l) = self.room;
+        if E::COUNT_ONLY {
+            emit.count(list.count_within(room_k, room_l));
+            return;
+        }
+        let groups = &list.k_start;
+        let top = room_k.min(groups.len() - 2);
+        for kd in list.min_k..=top {
+            let rk = self.start_k[suffix.0 + kd] + rank.0;
+            let group = &list.entries[groups[kd] as usize..groups[kd + 1] as usize];
+            // A group is sorted by l: its pairs within the room of l come first.
+            let n = group
+                .iter()
+                .take_while(|&&(_, ld, _)| ld as usize <= room_l)
+                .count();
+            let start_l = self.start_l;
+            emit.run(rk, n, |e| {
+                let (_, ld, v) = group[e];
+                (start_l[suffix.1 + ld as usize] + rank.1, partial * v)
+            });
+        }
+    }
+}
+
+/// The ranking tables of the last two slots (both total-degree).
+struct Ranked<'t> {
+    compositions: (&'t [Vec<usize>], &'t [Vec<usize>]),
+    start: (&'t [usize], &'t [usize]),
+}
+
+impl PairWalk<'_> {
+    /// Dimension 1's pairs of `list` within `room`, each with the deepest level, in one loop.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn level1<E: PairEmit>(
+        &self,
+        ranked: &Ranked<'_>,
+        list: &PairList,
+        suffix: (usize, usize),
+        partial: f64,
+        rank: (usize, usize),
+        (room_k, room_l): (usize, usize),
+        emit: &mut E,
+    ) {
+        let dims = self.k.len();
+        let deepest = &self.lists[self.table_of[0]][self.prefix[0]];
+        for &(kd, ld, v) in &list.entries {
+            let (kd, ld) = (kd as usize, ld as usize);
+            if kd > room_k {
+                break; // entries are sorted by k
+            }
+            if ld > room_l {
+                continue;
+            }
+            let suffix = (suffix.0 + kd, suffix.1 + ld);
+            let rank = (
+                rank.0 + share_ranked(ranked.compositions.0, dims, suffix.0),
+                rank.1 + share_ranked(ranked.compositions.1, dims, suffix.1),
+            );
+            let leaf = Leaf {
+                start_k: ranked.start.0,
+                start_l: ranked.start.1,
+                room: (self.cap_k - suffix.0, self.cap_l - suffix.1),
+            };
+            leaf.emit(deepest, suffix, partial * v, rank, emit);
+        }
+    }
+}
+
 impl PairWalk<'_> {
     fn visit(
         &mut self,
@@ -453,14 +660,14 @@ impl PairWalk<'_> {
         suffix: (usize, usize),
         partial: f64,
         rank: (usize, usize),
-        emit: &mut impl FnMut(usize, usize, f64),
+        emit: &mut impl PairEmit,
     ) {
         let dims = self.k.len();
         if d == 0 {
             let rk = finish_rank(self.ranking_k, self.basis_k, self.k, suffix.0, rank.0);
             let rl = finish_rank(self.ranking_l, self.basis_l, self.l, suffix.1, rank.1);
             if let (Some(rk), Some(rl)) = (rk, rl) {
-                emit(rk, rl, partial);
+                emit.pair(rk, rl, partial);
             }
             return;
         }
@@ -474,23 +681,54 @@ impl PairWalk<'_> {
             self.cap_l - suffix.1 - self.rest_min_l[d],
         );
         let lists = self.lists;
-        let entries = &lists[self.table_of[d]][self.prefix[d]].entries;
-        if let (0, Some((_, start_k)), Some((_, start_l))) = (d, self.ranking_k, self.ranking_l) {
-            // The deepest level: both ranks are complete, so emit without descending further.
-            for &(kd, ld, v) in entries {
-                let (kd, ld) = (kd as usize, ld as usize);
-                if kd > room_k {
-                    break; // entries are sorted by k
-                }
-                if ld <= room_l {
-                    emit(
-                        start_k[suffix.0 + kd] + rank.0,
-                        start_l[suffix.1 + ld] + rank.1,
-                        partial * v,
-                    );
-                }
+        let list = &lists[self.table_of[d]][self.prefix[d]];
+        let entries = &list.entries;
+        if let (Some((compositions_k, start_k)), Some((compositions_l, start_l))) =
+            (self.ranking_k, self.ranking_l)
+        {
+            if d == 0 {
+                // The deepest level: both ranks are complete, so emit without descending.
+                let leaf = Leaf {
+                    start_k,
+                    start_l,
+                    room: (room_k, room_l),
+                };
+                leaf.emit(list, suffix, partial, rank, emit);
+                return;
             }
-            return;
+            let ranked = Ranked {
+                compositions: (compositions_k, compositions_l),
+                start: (start_k, start_l),
+            };
+            if d == 1 {
+                self.level1(&ranked, list, suffix, partial, rank, (room_k, room_l), emit);
+                return;
+            }
+            if d == 2 {
+                // Dimensions 2, 1 and the deepest level in loops (no call per node): most of a
+                // row's nodes are here.
+                let below = &lists[self.table_of[1]][self.prefix[1]];
+                for &(kd, ld, v) in entries {
+                    let (kd, ld) = (kd as usize, ld as usize);
+                    if kd > room_k {
+                        break; // entries are sorted by k
+                    }
+                    if ld > room_l {
+                        continue;
+                    }
+                    let suffix = (suffix.0 + kd, suffix.1 + ld);
+                    let rank = (
+                        rank.0 + rank_share(self.ranking_k, 1, dims, suffix.0),
+                        rank.1 + rank_share(self.ranking_l, 1, dims, suffix.1),
+                    );
+                    let room = (
+                        self.cap_k - suffix.0 - self.rest_min_k[1],
+                        self.cap_l - suffix.1 - self.rest_min_l[1],
+                    );
+                    self.level1(&ranked, below, suffix, partial * v, rank, room, emit);
+                }
+                return;
+            }
         }
         for &(kd, ld, v) in entries {
             let (kd_u, ld_u) = (kd as usize, ld as usize);
