@@ -8,6 +8,9 @@
 //! allocation is grown and trimmed by remapping, not copying): no per-row buffers and no
 //! second copy into final arrays, so each entry's 8 bytes of value and 4 per index are written
 //! once, and fresh memory is touched once.
+//!
+//! A fourth-order tensor whose slots 0 and 1 hold the same basis takes the path of
+//! `symmetric.rs` instead: half the walk, one exact allocation.
 
 use super::TensorBuilder;
 use super::storage::{RowBlock, SparseTensor};
@@ -121,25 +124,5 @@ impl Sink for BlockSink<'_> {
     fn entry(&mut self, others: &[u32], value: f64) {
         push_indices(self.others, others);
         self.values.push(value);
-    }
-    #[inline(always)]
-    fn entries3(&mut self, n: usize, mut at: impl FnMut(usize) -> ([u32; 3], f64)) {
-        // One capacity check for the run, then plain stores.
-        self.others.reserve(3 * n);
-        self.values.reserve(n);
-        let others = &mut self.others.spare_capacity_mut()[..3 * n];
-        let values = &mut self.values.spare_capacity_mut()[..n];
-        for (e, (slot, value)) in others.chunks_exact_mut(3).zip(values).enumerate() {
-            let (idx, x) = at(e);
-            slot[0].write(idx[0]);
-            slot[1].write(idx[1]);
-            slot[2].write(idx[2]);
-            value.write(x);
-        }
-        // SAFETY: the first 3n spare indices and n spare values were just written.
-        unsafe {
-            self.others.set_len(self.others.len() + 3 * n);
-            self.values.set_len(self.values.len() + n);
-        }
     }
 }

@@ -1,6 +1,7 @@
 //! Storage of a built tensor: rows of (indices of slots 1..m, value), in blocks of consecutive
 //! rows, each block one allocation of indices and one of values, written once by the task
-//! that enumerated it (see `build.rs`).
+//! that enumerated it (see `build.rs`), or, for a fourth-order tensor whose slots 0 and 1 hold
+//! the same basis, one block of exact size that all tasks write in place (`symmetric.rs`).
 
 /// A sparse tensor of order m = [`SparseTensor::order`], stored by output index (slot 0).
 ///
