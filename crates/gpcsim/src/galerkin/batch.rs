@@ -23,7 +23,7 @@
 //! reusing each loaded operand).
 
 use super::offline::{QuadraticBlock, Source};
-use super::sparse::SparseRows;
+use super::sparse::ClassedRows;
 use super::*;
 use crate::integrate::Stages;
 
@@ -238,6 +238,7 @@ impl Galerkin {
             let fits = block.chunks.iter().flatten().all(|&(slot, _, _)| {
                 let n = batch.eval.products[slot].len();
                 block
+                    .tensor
                     .entries
                     .rows
                     .iter()
@@ -331,16 +332,22 @@ impl Galerkin {
             *v = f.eval(t, step);
         }
         if let Some(block) = &self.quadratic {
-            // Whole-cache-line loads: read the factors from a 64-byte aligned copy unless the
-            // state already is aligned (the batch's own storage, under Euler).
-            let x = if x.as_ptr().align_offset(64) == 0 {
-                x
-            } else {
-                let off = ws.aligned.as_ptr().align_offset(64).min(8);
-                let copy = &mut ws.aligned[off..off + x.len()];
-                copy.copy_from_slice(x);
-                copy
-            };
+            // The factors in the monic basis (the bits the one-scenario records hold), in a
+            // 64-byte aligned copy for whole-cache-line loads.
+            let off = ws.aligned.as_ptr().align_offset(64).min(8);
+            let scaled = &mut ws.aligned[off..off + x.len()];
+            for (coefficients, to) in x.chunks_exact(m * L).zip(scaled.chunks_exact_mut(m * L)) {
+                for ((rec, out), &s) in coefficients
+                    .chunks_exact(L)
+                    .zip(to.chunks_exact_mut(L))
+                    .zip(&block.scale)
+                {
+                    for (o, v) in out.iter_mut().zip(rec) {
+                        *o = v * s;
+                    }
+                }
+            }
+            let x = &*scaled;
             let kernel = batch_kernel(self.path);
             for &(slot, a, b) in block.chunks.iter().flatten() {
                 let xa = &x[a * m * L..(a + 1) * m * L];
@@ -349,7 +356,7 @@ impl Galerkin {
                 // SAFETY: every entry's j, k < M (built offline), so each L-wide read lies in
                 // xa / xb (M records of L); every row r has (r + 1) L <= dst.len() (checked by
                 // `predict_many`); the kernel's path is supported by this CPU.
-                unsafe { kernel(&block.entries, xa, xb, dst) };
+                unsafe { kernel(&block.tensor, xa, xb, dst) };
             }
         }
         for chain in &self.chains {
@@ -491,7 +498,7 @@ fn chain_product_batch(chain: &ChainProduct, x: &[f64], m: usize, products: &mut
 }
 
 /// A state product `a · b` over the block's rows for `LANES` scenarios.
-type BatchKernel = unsafe fn(&SparseRows<u64>, &[f64], &[f64], &mut [f64]);
+type BatchKernel = unsafe fn(&ClassedRows, &[f64], &[f64], &mut [f64]);
 
 /// The kernel matching the one-scenario path's arithmetic: fused multiply-adds where that
 /// path has them (AVX-512F, or AVX2+FMA), unfused otherwise.
@@ -512,33 +519,56 @@ fn entry_jk(w: u64) -> (usize, usize) {
     ((w as u32 / R) as usize, ((w >> 32) as u32 / R) as usize)
 }
 
-/// Portable: per lane, `lo += v (a_j b_k)` and `hi += v (b_j a_k)` unfused, in four
-/// accumulators by entry position, combined as the one-scenario kernels combine them.
+/// Portable: per lane, `lo` sums `a_j b_k` and `hi` sums `b_j a_k` (factors scaled to the
+/// monic basis), unfused, in the one-scenario kernels' order: per class four accumulators by
+/// entry position, weighted once; the rest in four more, weighted per entry; the row's factor;
+/// the halves added last.
 ///
 /// # Safety
 /// Every entry's `j, k < M` with `xa`, `xb` of `M × LANES` values; every row `r` has
 /// `(r + 1) LANES <= out.len()`.
-unsafe fn batch_rows_portable(entries: &SparseRows<u64>, xa: &[f64], xb: &[f64], out: &mut [f64]) {
-    for r in 0..entries.rows.len() {
-        let range = entries.range(r);
-        let mut lo = [[0.0f64; L]; 4];
-        let mut hi = [[0.0f64; L]; 4];
-        for (n, (&w, &v)) in entries.index[range.clone()]
+unsafe fn batch_rows_portable(c: &ClassedRows, xa: &[f64], xb: &[f64], out: &mut [f64]) {
+    let e = &c.entries;
+    for r in 0..e.rows.len() {
+        let mut acc = [[0.0f64; L]; 2];
+        let mut start = e.row_start[r] as usize;
+        for q in c.classes(r) {
+            let end = c.class_end[q] as usize;
+            let mut t = [[[0.0f64; L]; 4]; 2];
+            for (n, &w) in e.index[start..end].iter().enumerate() {
+                let (j, k) = entry_jk(w);
+                for l in 0..L {
+                    t[0][n % 4][l] += xa[j * L + l] * xb[k * L + l];
+                    t[1][n % 4][l] += xb[j * L + l] * xa[k * L + l];
+                }
+            }
+            let w = c.class_weight[q];
+            for (acc, t) in acc.iter_mut().zip(&t) {
+                for l in 0..L {
+                    acc[l] += w * ((t[0][l] + t[1][l]) + (t[2][l] + t[3][l]));
+                }
+            }
+            start = end;
+        }
+        let end = e.row_start[r + 1] as usize;
+        let mut t = [[[0.0f64; L]; 4]; 2];
+        for (n, (&w, &v)) in e.index[start..end]
             .iter()
-            .zip(&entries.values[range])
+            .zip(&e.values[start..end])
             .enumerate()
         {
             let (j, k) = entry_jk(w);
             for l in 0..L {
-                lo[n % 4][l] += v * (xa[j * L + l] * xb[k * L + l]);
-                hi[n % 4][l] += v * (xb[j * L + l] * xa[k * L + l]);
+                t[0][n % 4][l] += v * (xa[j * L + l] * xb[k * L + l]);
+                t[1][n % 4][l] += v * (xb[j * L + l] * xa[k * L + l]);
             }
         }
-        let row = entries.rows[r] as usize;
+        let f = c.row_scale[r];
+        let row = e.rows[r] as usize;
         for l in 0..L {
-            let t = (lo[0][l] + lo[1][l]) + (lo[2][l] + lo[3][l]);
-            let u = (hi[0][l] + hi[1][l]) + (hi[2][l] + hi[3][l]);
-            out[row * L + l] = t + u;
+            let [lo, hi] = [0, 1]
+                .map(|h| f * (acc[h][l] + ((t[h][0][l] + t[h][1][l]) + (t[h][2][l] + t[h][3][l]))));
+            out[row * L + l] = lo + hi;
         }
     }
 }
@@ -549,22 +579,65 @@ unsafe fn batch_rows_portable(entries: &SparseRows<u64>, xa: &[f64], xb: &[f64],
 /// As [`batch_rows_portable`], and the CPU must have AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn batch_rows_avx512(entries: &SparseRows<u64>, xa: &[f64], xb: &[f64], out: &mut [f64]) {
+unsafe fn batch_rows_avx512(c: &ClassedRows, xa: &[f64], xb: &[f64], out: &mut [f64]) {
     use std::arch::x86_64::*;
     const { assert!(L == 8) };
+    let e = &c.entries;
     let (pa, pb) = (xa.as_ptr(), xb.as_ptr());
-    let idx = entries.index.as_ptr();
-    let val = entries.values.as_ptr();
-    for r in 0..entries.rows.len() {
-        let (s, e) = (
-            entries.row_start[r] as usize,
-            entries.row_start[r + 1] as usize,
-        );
+    let idx = e.index.as_ptr();
+    let val = e.values.as_ptr();
+    for r in 0..e.rows.len() {
         let z = _mm512_setzero_pd();
-        let (mut l0, mut l1, mut l2, mut l3) = (z, z, z, z);
-        let (mut h0, mut h1, mut h2, mut h3) = (z, z, z, z);
+        let (mut acc_l, mut acc_h) = (z, z);
+        let mut s = e.row_start[r] as usize;
         // SAFETY (whole block): see the function's contract.
         unsafe {
+            macro_rules! class_entry {
+                ($lo:ident, $hi:ident, $n:expr) => {{
+                    let (j, k) = entry_jk(*idx.add($n));
+                    $lo = _mm512_fmadd_pd(
+                        _mm512_loadu_pd(pa.add(j * L)),
+                        _mm512_loadu_pd(pb.add(k * L)),
+                        $lo,
+                    );
+                    $hi = _mm512_fmadd_pd(
+                        _mm512_loadu_pd(pb.add(j * L)),
+                        _mm512_loadu_pd(pa.add(k * L)),
+                        $hi,
+                    );
+                }};
+            }
+            for q in c.classes(r) {
+                let end = *c.class_end.get_unchecked(q) as usize;
+                let (mut l0, mut l1, mut l2, mut l3) = (z, z, z, z);
+                let (mut h0, mut h1, mut h2, mut h3) = (z, z, z, z);
+                let mut n = s;
+                while n + 4 <= end {
+                    class_entry!(l0, h0, n);
+                    class_entry!(l1, h1, n + 1);
+                    class_entry!(l2, h2, n + 2);
+                    class_entry!(l3, h3, n + 3);
+                    n += 4;
+                }
+                if n < end {
+                    class_entry!(l0, h0, n);
+                }
+                if n + 1 < end {
+                    class_entry!(l1, h1, n + 1);
+                }
+                if n + 2 < end {
+                    class_entry!(l2, h2, n + 2);
+                }
+                let w = _mm512_set1_pd(*c.class_weight.get_unchecked(q));
+                let lo = _mm512_add_pd(_mm512_add_pd(l0, l1), _mm512_add_pd(l2, l3));
+                let hi = _mm512_add_pd(_mm512_add_pd(h0, h1), _mm512_add_pd(h2, h3));
+                acc_l = _mm512_fmadd_pd(w, lo, acc_l);
+                acc_h = _mm512_fmadd_pd(w, hi, acc_h);
+                s = end;
+            }
+            let end = e.row_start[r + 1] as usize;
+            let (mut l0, mut l1, mut l2, mut l3) = (z, z, z, z);
+            let (mut h0, mut h1, mut h2, mut h3) = (z, z, z, z);
             macro_rules! entry {
                 ($lo:ident, $hi:ident, $n:expr) => {{
                     let (j, k) = entry_jk(*idx.add($n));
@@ -582,25 +655,28 @@ unsafe fn batch_rows_avx512(entries: &SparseRows<u64>, xa: &[f64], xb: &[f64], o
                 }};
             }
             let mut n = s;
-            while n + 4 <= e {
+            while n + 4 <= end {
                 entry!(l0, h0, n);
                 entry!(l1, h1, n + 1);
                 entry!(l2, h2, n + 2);
                 entry!(l3, h3, n + 3);
                 n += 4;
             }
-            if n < e {
+            if n < end {
                 entry!(l0, h0, n);
             }
-            if n + 1 < e {
+            if n + 1 < end {
                 entry!(l1, h1, n + 1);
             }
-            if n + 2 < e {
+            if n + 2 < end {
                 entry!(l2, h2, n + 2);
             }
+            let f = _mm512_set1_pd(*c.row_scale.get_unchecked(r));
             let lo = _mm512_add_pd(_mm512_add_pd(l0, l1), _mm512_add_pd(l2, l3));
             let hi = _mm512_add_pd(_mm512_add_pd(h0, h1), _mm512_add_pd(h2, h3));
-            let row = entries.rows[r] as usize;
+            let lo = _mm512_mul_pd(f, _mm512_add_pd(acc_l, lo));
+            let hi = _mm512_mul_pd(f, _mm512_add_pd(acc_h, hi));
+            let row = e.rows[r] as usize;
             _mm512_storeu_pd(out.as_mut_ptr().add(row * L), _mm512_add_pd(lo, hi));
         }
     }
@@ -612,23 +688,66 @@ unsafe fn batch_rows_avx512(entries: &SparseRows<u64>, xa: &[f64], xb: &[f64], o
 /// As [`batch_rows_portable`], and the CPU must have AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn batch_rows_avx2(entries: &SparseRows<u64>, xa: &[f64], xb: &[f64], out: &mut [f64]) {
+unsafe fn batch_rows_avx2(c: &ClassedRows, xa: &[f64], xb: &[f64], out: &mut [f64]) {
     use std::arch::x86_64::*;
-    let idx = entries.index.as_ptr();
-    let val = entries.values.as_ptr();
+    let e = &c.entries;
+    let idx = e.index.as_ptr();
+    let val = e.values.as_ptr();
     for half in [0, 4] {
         // SAFETY: `half + 4 <= L`, so every read below stays in the lane group.
         let (pa, pb) = unsafe { (xa.as_ptr().add(half), xb.as_ptr().add(half)) };
-        for r in 0..entries.rows.len() {
-            let (s, e) = (
-                entries.row_start[r] as usize,
-                entries.row_start[r + 1] as usize,
-            );
+        for r in 0..e.rows.len() {
             let z = _mm256_setzero_pd();
-            let (mut l0, mut l1, mut l2, mut l3) = (z, z, z, z);
-            let (mut h0, mut h1, mut h2, mut h3) = (z, z, z, z);
+            let (mut acc_l, mut acc_h) = (z, z);
+            let mut s = e.row_start[r] as usize;
             // SAFETY (whole block): see the function's contract.
             unsafe {
+                macro_rules! class_entry {
+                    ($lo:ident, $hi:ident, $n:expr) => {{
+                        let (j, k) = entry_jk(*idx.add($n));
+                        $lo = _mm256_fmadd_pd(
+                            _mm256_loadu_pd(pa.add(j * L)),
+                            _mm256_loadu_pd(pb.add(k * L)),
+                            $lo,
+                        );
+                        $hi = _mm256_fmadd_pd(
+                            _mm256_loadu_pd(pb.add(j * L)),
+                            _mm256_loadu_pd(pa.add(k * L)),
+                            $hi,
+                        );
+                    }};
+                }
+                for q in c.classes(r) {
+                    let end = *c.class_end.get_unchecked(q) as usize;
+                    let (mut l0, mut l1, mut l2, mut l3) = (z, z, z, z);
+                    let (mut h0, mut h1, mut h2, mut h3) = (z, z, z, z);
+                    let mut n = s;
+                    while n + 4 <= end {
+                        class_entry!(l0, h0, n);
+                        class_entry!(l1, h1, n + 1);
+                        class_entry!(l2, h2, n + 2);
+                        class_entry!(l3, h3, n + 3);
+                        n += 4;
+                    }
+                    if n < end {
+                        class_entry!(l0, h0, n);
+                    }
+                    if n + 1 < end {
+                        class_entry!(l1, h1, n + 1);
+                    }
+                    if n + 2 < end {
+                        class_entry!(l2, h2, n + 2);
+                    }
+                    let w = _mm256_set1_pd(*c.class_weight.get_unchecked(q));
+                    let lo = _mm256_add_pd(_mm256_add_pd(l0, l1), _mm256_add_pd(l2, l3));
+                    let hi = _mm256_add_pd(_mm256_add_pd(h0, h1), _mm256_add_pd(h2, h3));
+                    acc_l = _mm256_fmadd_pd(w, lo, acc_l);
+                    acc_h = _mm256_fmadd_pd(w, hi, acc_h);
+                    s = end;
+                }
+                let end = e.row_start[r + 1] as usize;
+                let (mut l0, mut l1, mut l2, mut l3) = (z, z, z, z);
+                let (mut h0, mut h1, mut h2, mut h3) = (z, z, z, z);
                 macro_rules! entry {
                     ($lo:ident, $hi:ident, $n:expr) => {{
                         let (j, k) = entry_jk(*idx.add($n));
@@ -646,25 +765,28 @@ unsafe fn batch_rows_avx2(entries: &SparseRows<u64>, xa: &[f64], xb: &[f64], out
                     }};
                 }
                 let mut n = s;
-                while n + 4 <= e {
+                while n + 4 <= end {
                     entry!(l0, h0, n);
                     entry!(l1, h1, n + 1);
                     entry!(l2, h2, n + 2);
                     entry!(l3, h3, n + 3);
                     n += 4;
                 }
-                if n < e {
+                if n < end {
                     entry!(l0, h0, n);
                 }
-                if n + 1 < e {
+                if n + 1 < end {
                     entry!(l1, h1, n + 1);
                 }
-                if n + 2 < e {
+                if n + 2 < end {
                     entry!(l2, h2, n + 2);
                 }
+                let f = _mm256_set1_pd(*c.row_scale.get_unchecked(r));
                 let lo = _mm256_add_pd(_mm256_add_pd(l0, l1), _mm256_add_pd(l2, l3));
                 let hi = _mm256_add_pd(_mm256_add_pd(h0, h1), _mm256_add_pd(h2, h3));
-                let row = entries.rows[r] as usize;
+                let lo = _mm256_mul_pd(f, _mm256_add_pd(acc_l, lo));
+                let hi = _mm256_mul_pd(f, _mm256_add_pd(acc_h, hi));
+                let row = e.rows[r] as usize;
                 _mm256_storeu_pd(out.as_mut_ptr().add(row * L + half), _mm256_add_pd(lo, hi));
             }
         }
@@ -745,21 +867,40 @@ mod tests {
             state ^= state << 17;
             (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
         };
-        let mut entries = SparseRows::<u64>::new();
+        // Rows with classes (shared weights), a rest of their own weights, diagonal entries
+        // and short rows; each with its factor.
+        let mut tensor = ClassedRows::new();
         for r in 0..23u32 {
-            for n in 0..(r as usize * 3 % 17) {
+            let mut row = Vec::new();
+            for n in 0..(r as usize * 5 % 41) {
                 let j = (n * 7 + r as usize) % m;
                 let k = if n % 5 == 0 {
                     j
                 } else {
                     (n * 11 + 3 * r as usize) % m
                 };
-                entries.push_entry((16 * j as u64) | (16 * k as u64 + 8) << 32, rnd());
+                let w = if n % 3 == 0 { rnd() } else { 0.25 };
+                row.push(((16 * j as u64) | (16 * k as u64 + 8) << 32, w));
             }
-            entries.end_row(r);
+            tensor.push_row(r, 1.0 + rnd(), row);
         }
+        let (classed, rest) = tensor.split();
+        assert!(
+            classed > 100 && rest > 50,
+            "{classed} in classes, {rest} not"
+        );
+        let entries = &tensor.entries;
         let xa: Vec<f64> = (0..m * L).map(|_| rnd()).collect();
         let xb: Vec<f64> = (0..m * L).map(|_| rnd()).collect();
+        // The records' factors (the batch kernels read factors scaled already).
+        let scale: Vec<f64> = (0..m).map(|_| 1.5 + rnd()).collect();
+        let scaled = |x: &[f64]| -> Vec<f64> {
+            x.iter()
+                .enumerate()
+                .map(|(i, v)| v * scale[i / L])
+                .collect()
+        };
+        let (sa, sb) = (scaled(&xa), scaled(&xb));
         let mut pairs: Vec<(RowsKernel, BatchKernel)> =
             vec![(kernels::rows_portable, batch_rows_portable)];
         #[cfg(target_arch = "x86_64")]
@@ -777,17 +918,17 @@ mod tests {
         for (single, batched) in pairs {
             let mut out = vec![0.0; rows * L];
             // SAFETY: j, k < m; rows 0..23 fit `out`; the features were detected.
-            unsafe { batched(&entries, &xa, &xb, &mut out) };
+            unsafe { batched(&tensor, &sa, &sb, &mut out) };
             for l in 0..L {
                 let x: Vec<f64> = (0..m)
                     .map(|i| xa[i * L + l])
                     .chain((0..m).map(|i| xb[i * L + l]))
                     .collect();
                 let mut y = vec![0.0; m * QuadraticBlock::RECORD];
-                kernels::fill_records(&[(0, 0, 1)], &x, m, &mut y);
+                kernels::fill_records(&[(0, 0, 1)], &x, m, &scale, &mut y);
                 let mut sums = vec![0.0; rows * 4];
                 // SAFETY: offsets 16 j, 16 k + 8 with j, k < m; 4 sums per row.
-                unsafe { single(&entries, &y, &mut sums) };
+                unsafe { single(&tensor, &y, &mut sums) };
                 for r in 0..rows {
                     assert_eq!(
                         sums[r * 4].to_bits(),

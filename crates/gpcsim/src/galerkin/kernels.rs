@@ -2,7 +2,7 @@
 //! nonzeros (see the [module docs](super)).
 
 use super::offline::*;
-use super::sparse::SparseRows;
+use super::sparse::ClassedRows;
 use super::*;
 use crate::system::grouping::KappaPart;
 
@@ -317,8 +317,9 @@ fn quadratic_products<C: FlopCounter>(
     } = ws;
     const L: usize = QuadraticBlock::LANES;
     const R: usize = QuadraticBlock::RECORD;
-    let rows = &block.entries.rows;
+    let rows = &block.tensor.entries.rows;
     assert!(interleaved.len() >= m * R + 8 && sums.len() >= rows.len() * L);
+    assert!(block.scale.len() == m);
     const { assert!(R == 16 && L == 4, "the kernels' record layout") };
     let align = interleaved.as_ptr().align_offset(64).min(8);
     let y = &mut interleaved[align..align + m * R];
@@ -332,19 +333,30 @@ fn quadratic_products<C: FlopCounter>(
             let b: [&[f64]; 4] = std::array::from_fn(|l| row(chunk[l].2));
             // SAFETY: the path (supported by this CPU) has AVX2; the rows hold M values and
             // `y` M records.
-            unsafe { fill_records_avx2(a, b, y) };
+            unsafe { fill_records_avx2(a, b, &block.scale, y) };
         } else {
-            fill_records(chunk, x, m, y);
+            fill_records(chunk, x, m, &block.scale, y);
         }
         #[cfg(not(target_arch = "x86_64"))]
-        fill_records(chunk, x, m, y);
+        fill_records(chunk, x, m, &block.scale, y);
         // SAFETY: every stored offset is 16 j or 16 k + 8 with j, k < M (built offline), so
         // each 8-double read lies inside `y` (M records of 16); `sums` holds LANES per row; the
         // kernel's path is supported by this CPU.
-        unsafe { kernel(&block.entries, y, sums) };
-        // Per real product and row: 6 per entry (a mul and an FMA on its two lanes), 6 to
-        // combine the four accumulators, 1 to add the halves.
-        counter.add(p as u64 * (6 * block.entries.nnz() as u64 + 7 * rows.len() as u64));
+        unsafe { kernel(&block.tensor, y, sums) };
+        // Per real product (two lanes of each record half): 2 per basis index to scale its
+        // factors; 4 per class entry (an FMA); 10 per class (3 adds and an FMA); 6 per rest
+        // entry (a mul and an FMA); per row 11 (3 adds for the rest, 1 to add it, 1 mul by
+        // the row's factor, 1 to add the halves).
+        let (classed, rest) = block.tensor.split();
+        let classes = block.tensor.class_weight.len();
+        counter.add(
+            p as u64
+                * (2 * m as u64
+                    + 4 * classed as u64
+                    + 10 * classes as u64
+                    + 6 * rest as u64
+                    + 11 * rows.len() as u64),
+        );
         for (l, &(slot, _, _)) in chunk.iter().enumerate() {
             let dst = &mut products[slot][..block.product_len];
             // Every row is < product_len (checked offline), so the stores need no checks.
@@ -363,15 +375,23 @@ fn unpack(w: u64) -> (usize, usize) {
     (w as u32 as usize, (w >> 32) as usize)
 }
 
-/// One chunk's records (see [`QuadraticBlock`]), unused lanes zero.
+/// One chunk's records (see [`QuadraticBlock`]): the factors multiplied by `scale`, unused
+/// lanes zero.
 #[inline(always)]
-pub(super) fn fill_records(chunk: &[(usize, usize, usize)], x: &[f64], m: usize, y: &mut [f64]) {
+pub(super) fn fill_records(
+    chunk: &[(usize, usize, usize)],
+    x: &[f64],
+    m: usize,
+    scale: &[f64],
+    y: &mut [f64],
+) {
     const L: usize = QuadraticBlock::LANES;
     const R: usize = QuadraticBlock::RECORD;
     let p = chunk.len();
     for (l, &(_, a, b)) in chunk.iter().enumerate() {
         let (xa, xb) = (&x[a * m..(a + 1) * m], &x[b * m..(b + 1) * m]);
-        for ((rec, &va), &vb) in y.chunks_exact_mut(R).zip(xa).zip(xb) {
+        for (((rec, &va), &vb), &s) in y.chunks_exact_mut(R).zip(xa).zip(xb).zip(scale) {
+            let (va, vb) = (va * s, vb * s);
             rec[l] = va;
             rec[L + l] = vb;
             rec[2 * L + l] = vb;
@@ -388,17 +408,17 @@ pub(super) fn fill_records(chunk: &[(usize, usize, usize)], x: &[f64], m: usize,
 }
 
 /// [`fill_records`] for a full chunk with AVX2: four basis indices at a time, a 4×4 transpose
-/// of the factors' rows into the records' lanes.
+/// of the factors' rows into the records' lanes, each record multiplied by its `scale`.
 ///
 /// # Safety
-/// The CPU must have AVX2; each row holds M values and `y` M records.
+/// The CPU must have AVX2; each row and `scale` hold M values and `y` M records.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn fill_records_avx2(a: [&[f64]; 4], b: [&[f64]; 4], y: &mut [f64]) {
+unsafe fn fill_records_avx2(a: [&[f64]; 4], b: [&[f64]; 4], scale: &[f64], y: &mut [f64]) {
     use std::arch::x86_64::*;
     const R: usize = QuadraticBlock::RECORD;
     let m = y.len() / R;
-    assert!(a.iter().chain(&b).all(|r| r.len() == m));
+    assert!(a.iter().chain(&b).all(|r| r.len() == m) && scale.len() == m);
     #[inline]
     #[target_feature(enable = "avx2")]
     fn transpose(r: [__m256d; 4]) -> [__m256d; 4] {
@@ -421,28 +441,32 @@ unsafe fn fill_records_avx2(a: [&[f64]; 4], b: [&[f64]; 4], y: &mut [f64]) {
             let ra = transpose(a.map(|r| _mm256_loadu_pd(r.as_ptr().add(j))));
             let rb = transpose(b.map(|r| _mm256_loadu_pd(r.as_ptr().add(j))));
             for q in 0..4 {
+                let s = _mm256_set1_pd(*scale.get_unchecked(j + q));
+                let (ra, rb) = (_mm256_mul_pd(ra[q], s), _mm256_mul_pd(rb[q], s));
                 let rec = yp.add((j + q) * R);
-                _mm256_storeu_pd(rec, ra[q]);
-                _mm256_storeu_pd(rec.add(4), rb[q]);
-                _mm256_storeu_pd(rec.add(8), rb[q]);
-                _mm256_storeu_pd(rec.add(12), ra[q]);
+                _mm256_storeu_pd(rec, ra);
+                _mm256_storeu_pd(rec.add(4), rb);
+                _mm256_storeu_pd(rec.add(8), rb);
+                _mm256_storeu_pd(rec.add(12), ra);
             }
             j += 4;
         }
         while j < m {
             let rec = yp.add(j * R);
+            let s = scale[j];
             for l in 0..4 {
-                *rec.add(l) = a[l][j];
-                *rec.add(4 + l) = b[l][j];
-                *rec.add(8 + l) = b[l][j];
-                *rec.add(12 + l) = a[l][j];
+                let (va, vb) = (a[l][j] * s, b[l][j] * s);
+                *rec.add(l) = va;
+                *rec.add(4 + l) = vb;
+                *rec.add(8 + l) = vb;
+                *rec.add(12 + l) = va;
             }
             j += 1;
         }
     }
 }
 
-pub(super) type RowsKernel = unsafe fn(&SparseRows<u64>, &[f64], &mut [f64]);
+pub(super) type RowsKernel = unsafe fn(&ClassedRows, &[f64], &mut [f64]);
 
 /// The state-product kernel of `path`.
 fn rows_kernel(path: KernelPath) -> RowsKernel {
@@ -455,32 +479,53 @@ fn rows_kernel(path: KernelPath) -> RowsKernel {
     }
 }
 
-/// Portable kernel: the same operations as the SIMD ones (four accumulators of 8 lanes),
-/// multiply-add unfused.
+/// Portable kernel: the same operations as the SIMD ones (per class four accumulators of 8
+/// lanes, weighted once; the rest in four more, weighted per entry; the row's factor last),
+/// multiply and add unfused.
 ///
 /// # Safety
 /// The entries' offsets must address 8 doubles inside `y`; `sums` holds 4 per row.
-pub(super) unsafe fn rows_portable(entries: &SparseRows<u64>, y: &[f64], sums: &mut [f64]) {
-    for r in 0..entries.rows.len() {
-        let range = entries.range(r);
-        let mut acc = [[0.0f64; 8]; 4];
-        for (n, (&w, &v)) in entries.index[range.clone()]
+pub(super) unsafe fn rows_portable(c: &ClassedRows, y: &[f64], sums: &mut [f64]) {
+    let e = &c.entries;
+    for r in 0..e.rows.len() {
+        let mut acc = [0.0f64; 8];
+        let mut start = e.row_start[r] as usize;
+        for q in c.classes(r) {
+            let end = c.class_end[q] as usize;
+            let mut t = [[0.0f64; 8]; 4];
+            for (n, &w) in e.index[start..end].iter().enumerate() {
+                let (j, k) = unpack(w);
+                let (a, b) = (&y[j..j + 8], &y[k..k + 8]);
+                let t = &mut t[n % 4];
+                for l in 0..8 {
+                    t[l] += a[l] * b[l];
+                }
+            }
+            let w = c.class_weight[q];
+            for l in 0..8 {
+                acc[l] += w * ((t[0][l] + t[1][l]) + (t[2][l] + t[3][l]));
+            }
+            start = end;
+        }
+        let end = e.row_start[r + 1] as usize;
+        let mut t = [[0.0f64; 8]; 4];
+        for (n, (&w, &v)) in e.index[start..end]
             .iter()
-            .zip(&entries.values[range])
+            .zip(&e.values[start..end])
             .enumerate()
         {
             let (j, k) = unpack(w);
-            let a = &y[j..j + 8];
-            let b = &y[k..k + 8];
-            let acc = &mut acc[n % 4];
+            let (a, b) = (&y[j..j + 8], &y[k..k + 8]);
+            let t = &mut t[n % 4];
             for l in 0..8 {
-                acc[l] += v * (a[l] * b[l]);
+                t[l] += v * (a[l] * b[l]);
             }
         }
+        let s = c.row_scale[r];
+        let total: [f64; 8] =
+            std::array::from_fn(|l| s * (acc[l] + ((t[0][l] + t[1][l]) + (t[2][l] + t[3][l]))));
         for l in 0..4 {
-            let t = (acc[0][l] + acc[1][l]) + (acc[2][l] + acc[3][l]);
-            let u = (acc[0][l + 4] + acc[1][l + 4]) + (acc[2][l + 4] + acc[3][l + 4]);
-            sums[r * 4 + l] = t + u;
+            sums[r * 4 + l] = total[l] + total[l + 4];
         }
     }
 }
@@ -491,21 +536,64 @@ pub(super) unsafe fn rows_portable(entries: &SparseRows<u64>, y: &[f64], sums: &
 /// As [`rows_portable`], and the CPU must have AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-pub(super) unsafe fn rows_avx2(entries: &SparseRows<u64>, y: &[f64], sums: &mut [f64]) {
+pub(super) unsafe fn rows_avx2(c: &ClassedRows, y: &[f64], sums: &mut [f64]) {
     use std::arch::x86_64::*;
+    let e = &c.entries;
     let yp = y.as_ptr();
-    let idx = entries.index.as_ptr();
-    let val = entries.values.as_ptr();
-    for r in 0..entries.rows.len() {
-        let (s, e) = (
-            entries.row_start[r] as usize,
-            entries.row_start[r + 1] as usize,
-        );
+    let idx = e.index.as_ptr();
+    let val = e.values.as_ptr();
+    for r in 0..e.rows.len() {
         let z = _mm256_setzero_pd();
-        let (mut l0, mut l1, mut l2, mut l3) = (z, z, z, z);
-        let (mut h0, mut h1, mut h2, mut h3) = (z, z, z, z);
+        let (mut acc_l, mut acc_h) = (z, z);
+        let mut s = e.row_start[r] as usize;
         // SAFETY (whole block): offsets and ranges checked offline, see the caller.
         unsafe {
+            macro_rules! class_entry {
+                ($lo:ident, $hi:ident, $n:expr) => {{
+                    let (j, k) = unpack(*idx.add($n));
+                    $lo = _mm256_fmadd_pd(
+                        _mm256_loadu_pd(yp.add(j)),
+                        _mm256_loadu_pd(yp.add(k)),
+                        $lo,
+                    );
+                    $hi = _mm256_fmadd_pd(
+                        _mm256_loadu_pd(yp.add(j + 4)),
+                        _mm256_loadu_pd(yp.add(k + 4)),
+                        $hi,
+                    );
+                }};
+            }
+            for q in c.classes(r) {
+                let end = *c.class_end.get_unchecked(q) as usize;
+                let (mut l0, mut l1, mut l2, mut l3) = (z, z, z, z);
+                let (mut h0, mut h1, mut h2, mut h3) = (z, z, z, z);
+                let mut n = s;
+                while n + 4 <= end {
+                    class_entry!(l0, h0, n);
+                    class_entry!(l1, h1, n + 1);
+                    class_entry!(l2, h2, n + 2);
+                    class_entry!(l3, h3, n + 3);
+                    n += 4;
+                }
+                if n < end {
+                    class_entry!(l0, h0, n);
+                }
+                if n + 1 < end {
+                    class_entry!(l1, h1, n + 1);
+                }
+                if n + 2 < end {
+                    class_entry!(l2, h2, n + 2);
+                }
+                let w = _mm256_set1_pd(*c.class_weight.get_unchecked(q));
+                let lo = _mm256_add_pd(_mm256_add_pd(l0, l1), _mm256_add_pd(l2, l3));
+                let hi = _mm256_add_pd(_mm256_add_pd(h0, h1), _mm256_add_pd(h2, h3));
+                acc_l = _mm256_fmadd_pd(w, lo, acc_l);
+                acc_h = _mm256_fmadd_pd(w, hi, acc_h);
+                s = end;
+            }
+            let end = e.row_start[r + 1] as usize;
+            let (mut l0, mut l1, mut l2, mut l3) = (z, z, z, z);
+            let (mut h0, mut h1, mut h2, mut h3) = (z, z, z, z);
             macro_rules! entry {
                 ($lo:ident, $hi:ident, $n:expr) => {{
                     let (j, k) = unpack(*idx.add($n));
@@ -520,24 +608,27 @@ pub(super) unsafe fn rows_avx2(entries: &SparseRows<u64>, y: &[f64], sums: &mut 
                 }};
             }
             let mut n = s;
-            while n + 4 <= e {
+            while n + 4 <= end {
                 entry!(l0, h0, n);
                 entry!(l1, h1, n + 1);
                 entry!(l2, h2, n + 2);
                 entry!(l3, h3, n + 3);
                 n += 4;
             }
-            if n < e {
+            if n < end {
                 entry!(l0, h0, n);
             }
-            if n + 1 < e {
+            if n + 1 < end {
                 entry!(l1, h1, n + 1);
             }
-            if n + 2 < e {
+            if n + 2 < end {
                 entry!(l2, h2, n + 2);
             }
+            let f = _mm256_set1_pd(*c.row_scale.get_unchecked(r));
             let lo = _mm256_add_pd(_mm256_add_pd(l0, l1), _mm256_add_pd(l2, l3));
             let hi = _mm256_add_pd(_mm256_add_pd(h0, h1), _mm256_add_pd(h2, h3));
+            let lo = _mm256_mul_pd(f, _mm256_add_pd(acc_l, lo));
+            let hi = _mm256_mul_pd(f, _mm256_add_pd(acc_h, hi));
             _mm256_storeu_pd(sums.as_mut_ptr().add(r * 4), _mm256_add_pd(lo, hi));
         }
     }
@@ -549,20 +640,51 @@ pub(super) unsafe fn rows_avx2(entries: &SparseRows<u64>, y: &[f64], sums: &mut 
 /// As [`rows_portable`], and the CPU must have AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-pub(super) unsafe fn rows_avx512(entries: &SparseRows<u64>, y: &[f64], sums: &mut [f64]) {
+pub(super) unsafe fn rows_avx512(c: &ClassedRows, y: &[f64], sums: &mut [f64]) {
     use std::arch::x86_64::*;
+    let e = &c.entries;
     let yp = y.as_ptr();
-    let idx = entries.index.as_ptr();
-    let val = entries.values.as_ptr();
-    for r in 0..entries.rows.len() {
-        let (s, e) = (
-            entries.row_start[r] as usize,
-            entries.row_start[r + 1] as usize,
-        );
+    let idx = e.index.as_ptr();
+    let val = e.values.as_ptr();
+    for r in 0..e.rows.len() {
         let z = _mm512_setzero_pd();
-        let (mut a0, mut a1, mut a2, mut a3) = (z, z, z, z);
+        let mut acc = z;
+        let mut s = e.row_start[r] as usize;
         // SAFETY (whole block): offsets and ranges checked offline, see the caller.
         unsafe {
+            macro_rules! class_entry {
+                ($t:ident, $n:expr) => {{
+                    let (j, k) = unpack(*idx.add($n));
+                    $t =
+                        _mm512_fmadd_pd(_mm512_loadu_pd(yp.add(j)), _mm512_loadu_pd(yp.add(k)), $t);
+                }};
+            }
+            for q in c.classes(r) {
+                let end = *c.class_end.get_unchecked(q) as usize;
+                let (mut t0, mut t1, mut t2, mut t3) = (z, z, z, z);
+                let mut n = s;
+                while n + 4 <= end {
+                    class_entry!(t0, n);
+                    class_entry!(t1, n + 1);
+                    class_entry!(t2, n + 2);
+                    class_entry!(t3, n + 3);
+                    n += 4;
+                }
+                if n < end {
+                    class_entry!(t0, n);
+                }
+                if n + 1 < end {
+                    class_entry!(t1, n + 1);
+                }
+                if n + 2 < end {
+                    class_entry!(t2, n + 2);
+                }
+                let t = _mm512_add_pd(_mm512_add_pd(t0, t1), _mm512_add_pd(t2, t3));
+                acc = _mm512_fmadd_pd(_mm512_set1_pd(*c.class_weight.get_unchecked(q)), t, acc);
+                s = end;
+            }
+            let end = e.row_start[r + 1] as usize;
+            let (mut a0, mut a1, mut a2, mut a3) = (z, z, z, z);
             macro_rules! entry {
                 ($acc:ident, $n:expr) => {{
                     let (j, k) = unpack(*idx.add($n));
@@ -572,25 +694,27 @@ pub(super) unsafe fn rows_avx512(entries: &SparseRows<u64>, y: &[f64], sums: &mu
                 }};
             }
             let mut n = s;
-            while n + 4 <= e {
+            while n + 4 <= end {
                 entry!(a0, n);
                 entry!(a1, n + 1);
                 entry!(a2, n + 2);
                 entry!(a3, n + 3);
                 n += 4;
             }
-            if n < e {
+            if n < end {
                 entry!(a0, n);
             }
-            if n + 1 < e {
+            if n + 1 < end {
                 entry!(a1, n + 1);
             }
-            if n + 2 < e {
+            if n + 2 < end {
                 entry!(a2, n + 2);
             }
-            let acc = _mm512_add_pd(_mm512_add_pd(a0, a1), _mm512_add_pd(a2, a3));
-            let lo = _mm512_castpd512_pd256(acc);
-            let hi = _mm512_extractf64x4_pd::<1>(acc);
+            let rest = _mm512_add_pd(_mm512_add_pd(a0, a1), _mm512_add_pd(a2, a3));
+            let f = _mm512_set1_pd(*c.row_scale.get_unchecked(r));
+            let total = _mm512_mul_pd(f, _mm512_add_pd(acc, rest));
+            let lo = _mm512_castpd512_pd256(total);
+            let hi = _mm512_extractf64x4_pd::<1>(total);
             _mm256_storeu_pd(sums.as_mut_ptr().add(r * 4), _mm256_add_pd(lo, hi));
         }
     }
@@ -695,7 +819,8 @@ mod tests {
     }
 
     /// Every dispatch path of the quadratic rows computes the same sums (to rounding: the SIMD
-    /// paths fuse the multiply-add).
+    /// paths fuse the multiply-add), on rows with classes (weights repeated, some a few ulps
+    /// apart), a rest and a factor.
     #[test]
     fn quadratic_row_kernels_agree() {
         let m = 37usize;
@@ -707,20 +832,33 @@ mod tests {
             (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
         };
         let y: Vec<f64> = (0..m * QuadraticBlock::RECORD).map(|_| rnd()).collect();
-        let mut entries = SparseRows::<u64>::new();
+        let mut tensor = ClassedRows::new();
+        let shared = [0.5, 0.25, 1.0 / 6.0];
         for r in 0..23u32 {
-            for n in 0..(r as usize * 3 % 17) {
+            let mut row = Vec::new();
+            for n in 0..(r as usize * 5 % 41) {
                 let j = ((n * 7 + r as usize) % m) as u64 * 16;
                 let k = ((n * 11 + 3 * r as usize) % m) as u64 * 16 + 8;
-                entries.push_entry(j | k << 32, rnd());
+                // Mostly shared weights (one ulp apart every third time), some of their own.
+                let w = match n % 4 {
+                    3 => rnd(),
+                    i => shared[i % 3] * if n % 3 == 0 { 1.0 + f64::EPSILON } else { 1.0 },
+                };
+                row.push((j | k << 32, w));
             }
-            entries.end_row(r);
+            tensor.push_row(r, 1.0 + rnd(), row);
         }
+        let (classed, rest) = tensor.split();
+        assert!(
+            classed > 100 && rest > 50,
+            "{classed} in classes, {rest} not"
+        );
+        let entries = &tensor.entries;
         let rows = entries.rows.len();
         let mut reference = vec![0.0; rows * 4];
         // SAFETY: offsets are 16 j and 16 k + 8 with j, k < m, `reference` holds 4 per row.
-        unsafe { rows_portable(&entries, &y, &mut reference) };
-        // Straight from the definition.
+        unsafe { rows_portable(&tensor, &y, &mut reference) };
+        // Straight from the definition: every entry weighted by its stored value.
         for r in 0..rows {
             for l in 0..4 {
                 let mut s = 0.0;
@@ -729,6 +867,7 @@ mod tests {
                     let v = entries.values[n];
                     s += v * (y[j + l] * y[k + l] + y[j + 4 + l] * y[k + 4 + l]);
                 }
+                let s = tensor.row_scale[r] * s;
                 assert!((s - reference[r * 4 + l]).abs() < 1e-13, "row {r} lane {l}");
             }
         }
@@ -746,7 +885,7 @@ mod tests {
             for kernel in paths {
                 let mut out = vec![0.0; rows * 4];
                 // SAFETY: as above; the features were detected.
-                unsafe { kernel(&entries, &y, &mut out) };
+                unsafe { kernel(&tensor, &y, &mut out) };
                 for (a, b) in out.iter().zip(&reference) {
                     assert!((a - b).abs() < 1e-13, "{a} vs {b}");
                 }

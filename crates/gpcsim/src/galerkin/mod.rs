@@ -332,7 +332,7 @@ impl Galerkin {
                     0.0;
                     self.quadratic
                         .as_ref()
-                        .map_or(0, |b| b.entries.rows.len() * QuadraticBlock::LANES)
+                        .map_or(0, |b| b.tensor.entries.rows.len() * QuadraticBlock::LANES)
                 ],
                 inner: vec![0.0; max_inner.max(self.m)],
                 time_values: vec![0.0; self.system.time_functions.len()],
@@ -358,7 +358,7 @@ impl Galerkin {
         let quadratic = self
             .quadratic
             .as_ref()
-            .map_or(0, |b| b.entries.nnz() as u64 * b.chunks.len() as u64);
+            .map_or(0, |b| b.tensor.entries.nnz() as u64 * b.chunks.len() as u64);
         let chains: u64 = self.chains.iter().map(|c| c.entries.nnz() as u64).sum();
         let groups: u64 = self
             .groups

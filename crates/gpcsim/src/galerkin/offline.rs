@@ -1,7 +1,7 @@
 //! The offline phase: bases, exact input PCEs, the sparse tensors restricted to the rows that
 //! are read, and the compiled groups of terms (see the [module docs](super)).
 
-use super::sparse::SparseRows;
+use super::sparse::{ClassedRows, SparseRows};
 use super::*;
 use crate::input_map::InputMap;
 use crate::system::grouping::{GroupedTerms, KappaPart};
@@ -87,12 +87,31 @@ impl Ell {
 /// `a_j b_k + a_k b_j`, the symmetric pair `(j,k), (k,j)` of every product at once (the
 /// swapped half is stored rather than shuffled per entry: measured faster). A diagonal entry `(j, j)` is stored with half its
 /// value (exact), so that it takes the same form.
+///
+/// The records hold the coefficients in the *monic* basis, `σ_j a_j` with `σ_j = ‖π_j‖` the
+/// norm of the monic polynomial `π_j = σ_j Φ_j`, and a row `i` is computed in that basis and
+/// multiplied back by `σ_i`:
+///
+/// ```text
+/// ⟨Φ_i Φ_j Φ_k⟩ = σ_i σ_j σ_k w_ijk,   w_ijk = ⟨π_i π_j π_k⟩ / (‖π_i‖² ‖π_j‖² ‖π_k‖²)
+/// ```
+///
+/// For Hermite `w_ijk = 1 / Π_d (s_d − i_d)! (s_d − j_d)! (s_d − k_d)!` with `2 s_d = i_d + j_d + k_d`
+/// (the linearization coefficients): a few integers' reciprocals (7 values in the degree-4
+/// truck's 3,465 entries), so that nearly every entry of a row falls in one of about three
+/// classes of one weight ([`ClassedRows`]) and needs neither its own value nor a multiply.
+///
+/// ## Reference
+/// R. Askey, *Orthogonal Polynomials and Special Functions*, SIAM 1975, lecture 5
+/// (linearization of products of Hermite polynomials).
 #[derive(Debug, Clone)]
 pub(super) struct QuadraticBlock {
     /// The rows read: entries `(j, k)` with `j <= k`, stored as the double offsets
-    /// `16 j | (16 k + 8) << 32` into the chunk's records (one load for both); diagonal values
-    /// halved.
-    pub(super) entries: SparseRows<u64>,
+    /// `16 j | (16 k + 8) << 32` into the chunk's records (one load for both), weights
+    /// `w_ijk` (diagonal ones halved), in classes; each row's factor `σ_i`.
+    pub(super) tensor: ClassedRows,
+    /// `σ_j` of every basis index `j < M`, that the records are multiplied by.
+    pub(super) scale: Vec<f64>,
     /// Each chunk's products: (product slot, state a, state b), at most `LANES` of them.
     pub(super) chunks: Vec<Vec<(usize, usize, usize)>>,
     /// Length of every product slot of the block (the size of the rows' basis).
@@ -295,7 +314,8 @@ impl Galerkin {
             let b_out = basis_of(q_max)?;
             let t = TensorBuilder::new(&families, &[&b_out, &basis, &basis])?
                 .build_with_limits(Self::tensor_limits())?;
-            let mut entries: SparseRows<u64> = SparseRows::new();
+            let scale = monic_scales(&families, &b_out);
+            let mut tensor = ClassedRows::new();
             let pack = |j: u32, k: u32| j as u64 | (k as u64) << 32;
             let record = QuadraticBlock::RECORD as u64;
             assert!(
@@ -305,17 +325,20 @@ impl Galerkin {
             let rec = record as u32;
             let mut used = 0usize;
             for &r in &rows {
+                let mut row = Vec::new();
+                let si = scale[r as usize];
                 for (idx, v) in t.row(r as usize) {
                     let (j, k) = (idx[0], idx[1]);
                     used += 1;
+                    let w = v / (si * scale[j as usize] * scale[k as usize]);
                     if j == k {
                         // Halving is exact: the record form counts the diagonal twice.
-                        entries.push_entry(pack(j * rec, k * rec + rec / 2), 0.5 * v);
+                        row.push((pack(j * rec, k * rec + rec / 2), 0.5 * w));
                     } else if j < k {
-                        entries.push_entry(pack(j * rec, k * rec + rec / 2), v);
+                        row.push((pack(j * rec, k * rec + rec / 2), w));
                     }
                 }
-                entries.end_row(r);
+                tensor.push_row(r, si, row);
             }
             tensors.push(TensorReport {
                 name: format!(
@@ -332,12 +355,13 @@ impl Galerkin {
                 product_slots.insert(mono.clone(), slot);
                 lanes.push((slot, f[0], f[1]));
             }
-            let max_row = entries.rows.iter().copied().max().unwrap_or(0) as usize;
+            let max_row = tensor.entries.rows.iter().copied().max().unwrap_or(0) as usize;
             assert!(max_row < b_out.len(), "rows of the output basis");
             let block = QuadraticBlock {
                 product_len: b_out.len(),
                 max_row,
-                entries,
+                scale: scale[..m].to_vec(),
+                tensor,
                 chunks: lanes
                     .chunks(QuadraticBlock::LANES)
                     .map(<[_]>::to_vec)
@@ -479,6 +503,34 @@ impl Galerkin {
             }
         }
         Ok(x0)
+    }
+}
+
+/// `σ_i = Π_d ‖π_{α_d}‖` of every term of `basis`: the norms of the monic polynomials, that
+/// take an orthonormal coefficient to the monic basis's ([`QuadraticBlock`]). All 1 where some
+/// norm is too large or small for the scaled weights to stay normal doubles (very high
+/// degrees): the kernels then read the orthonormal weights themselves.
+fn monic_scales(families: &[Family], basis: &Basis) -> Vec<f64> {
+    // Factors within 10^±90: a weight divided by three of them stays far from overflow and
+    // from subnormals.
+    const RANGE: f64 = 1e90;
+    let scale: Vec<f64> = (0..basis.len())
+        .map(|i| {
+            basis
+                .multi_index(i)
+                .iter()
+                .zip(families)
+                .map(|(&a, f)| f.monic_norm_squared(a as usize).sqrt())
+                .product()
+        })
+        .collect();
+    if scale
+        .iter()
+        .all(|s: &f64| s.is_finite() && (1.0 / RANGE..=RANGE).contains(s))
+    {
+        scale
+    } else {
+        vec![1.0; basis.len()]
     }
 }
 

@@ -59,3 +59,111 @@ impl<I: Copy> SparseRows<I> {
         self.row_start[r] as usize..self.row_start[r + 1] as usize
     }
 }
+
+/// Rows of the symmetric state-product tensor in the form the online kernels read: per row, the
+/// entries whose weights agree (to [`ClassedRows::SAME_WEIGHT`]) in runs of at least
+/// [`ClassedRows::MIN_CLASS`] form *classes*, summed unweighted and weighted once; the *rest*
+/// is weighted entry by entry; the row's sum is multiplied by the row's factor:
+///
+/// ```text
+/// S_r = σ_r ( Σ_classes w_c Σ_{n ∈ c} t_n  +  Σ_{n ∈ rest} v_n t_n )
+/// ```
+///
+/// With the records scaled to the monic basis (see [`QuadraticBlock`](super::offline::QuadraticBlock)),
+/// the weights of a Hermite tensor are the reciprocals of a few integers, so that nearly every
+/// entry falls in a class and its value load and multiply disappear.
+#[derive(Debug, Clone)]
+pub(super) struct ClassedRows {
+    /// Per row: the entries of each class, class after class, then the rest. A class entry
+    /// stores its class's weight.
+    pub(super) entries: SparseRows<u64>,
+    /// Row `r`'s classes are `class_start[r]..class_start[r + 1]` (plus the end).
+    pub(super) class_start: Vec<u32>,
+    /// Where each class's entries end; a class starts where the one before it in its row
+    /// ends, the first at the row's start.
+    pub(super) class_end: Vec<u32>,
+    /// The shared weight of each class.
+    pub(super) class_weight: Vec<f64>,
+    /// The factor `σ_r` of each row.
+    pub(super) row_scale: Vec<f64>,
+}
+
+impl ClassedRows {
+    /// The fewest entries of a class: its loop's setup and exit (three adds, an FMA, a
+    /// branch) cost about what four entries' value loads and multiplies do (degree-4 truck:
+    /// 8 entries per class would leave 670 of 3,465 entries weighted one by one, 4 leaves 17).
+    pub(super) const MIN_CLASS: usize = 4;
+    /// Weights this close (relative) share one class weight, the class's median: eight ulps,
+    /// the order of the rounding the tensor's own entries carry (the degree-4 Hermite tensor's
+    /// scaled entries are within 3 ulps of the exact reciprocals).
+    pub(super) const SAME_WEIGHT: f64 = 8.0 * f64::EPSILON;
+
+    /// No rows yet.
+    pub(super) fn new() -> Self {
+        Self {
+            entries: SparseRows::new(),
+            class_start: vec![0],
+            class_end: Vec::new(),
+            class_weight: Vec::new(),
+            row_scale: Vec::new(),
+        }
+    }
+
+    /// Appends tensor row `row` with factor `scale` and its entries `(index, weight)`.
+    pub(super) fn push_row(&mut self, row: u32, scale: f64, mut entries: Vec<(u64, f64)>) {
+        entries.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+        let mut rest = Vec::new();
+        let mut n = 0;
+        while n < entries.len() {
+            let first = entries[n].1;
+            let mut end = n + 1;
+            while end < entries.len()
+                && (entries[end].1 - first).abs() <= Self::SAME_WEIGHT * first.abs()
+            {
+                end += 1;
+            }
+            if end - n >= Self::MIN_CLASS {
+                let weight = entries[(n + end) / 2].1;
+                for &(index, _) in &entries[n..end] {
+                    self.entries.push_entry(index, weight);
+                }
+                self.class_end.push(self.entries.nnz() as u32);
+                self.class_weight.push(weight);
+            } else {
+                rest.extend_from_slice(&entries[n..end]);
+            }
+            n = end;
+        }
+        for (index, v) in rest {
+            self.entries.push_entry(index, v);
+        }
+        self.entries.end_row(row);
+        self.class_start.push(self.class_weight.len() as u32);
+        self.row_scale.push(scale);
+    }
+
+    /// The classes of stored row `r`.
+    #[inline(always)]
+    pub(super) fn classes(&self, r: usize) -> std::ops::Range<usize> {
+        self.class_start[r] as usize..self.class_start[r + 1] as usize
+    }
+
+    /// Where stored row `r`'s rest begins.
+    #[inline(always)]
+    pub(super) fn rest_start(&self, r: usize) -> usize {
+        let c = self.classes(r);
+        if c.is_empty() {
+            self.entries.row_start[r] as usize
+        } else {
+            self.class_end[c.end - 1] as usize
+        }
+    }
+
+    /// Entries in classes and in the rest, over every row.
+    pub(super) fn split(&self) -> (usize, usize) {
+        let rest: usize = (0..self.entries.rows.len())
+            .map(|r| self.entries.row_start[r + 1] as usize - self.rest_start(r))
+            .sum();
+        (self.entries.nnz() - rest, rest)
+    }
+}
