@@ -926,9 +926,8 @@ mod tests {
                     .collect();
                 let mut y = vec![0.0; m * QuadraticBlock::RECORD];
                 kernels::fill_records(&[(0, 0, 1)], &x, m, &scale, &mut y);
-                let mut sums = vec![0.0; rows * 4];
-                // SAFETY: offsets 16 j, 16 k + 8 with j, k < m; 4 sums per row.
-                unsafe { single(&tensor, &y, &mut sums) };
+                // SAFETY: offsets 16 j, 16 k + 8 with j, k < m.
+                let sums = unsafe { kernels::row_sums(single, &tensor, &y) };
                 for r in 0..rows {
                     assert_eq!(
                         sums[r * 4].to_bits(),

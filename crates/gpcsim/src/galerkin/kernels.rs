@@ -311,14 +311,13 @@ fn quadratic_products<C: FlopCounter>(
 ) {
     let Evaluation {
         interleaved,
-        sums,
+        scratch: sums,
         products,
         ..
     } = ws;
     const L: usize = QuadraticBlock::LANES;
     const R: usize = QuadraticBlock::RECORD;
-    let rows = &block.tensor.entries.rows;
-    assert!(interleaved.len() >= m * R + 8 && sums.len() >= rows.len() * L);
+    assert!(interleaved.len() >= m * R + 8);
     assert!(block.scale.len() == m);
     const { assert!(R == 16 && L == 4, "the kernels' record layout") };
     let align = interleaved.as_ptr().align_offset(64).min(8);
@@ -339,33 +338,21 @@ fn quadratic_products<C: FlopCounter>(
         }
         #[cfg(not(target_arch = "x86_64"))]
         fill_records(chunk, x, m, &block.scale, y);
-        // SAFETY: every stored offset is 16 j or 16 k + 8 with j, k < M (built offline), so
-        // each 8-double read lies inside `y` (M records of 16); `sums` holds LANES per row; the
-        // kernel's path is supported by this CPU.
-        unsafe { kernel(&block.tensor, y, sums) };
-        // Per real product (two lanes of each record half): 2 per basis index to scale its
-        // factors; 4 per class entry (an FMA); 10 per class (3 adds and an FMA); 6 per rest
-        // entry (a mul and an FMA); per row 11 (3 adds for the rest, 1 to add it, 1 mul by
-        // the row's factor, 1 to add the halves).
-        let (classed, rest) = block.tensor.split();
-        let classes = block.tensor.class_weight.len();
-        counter.add(
-            p as u64
-                * (2 * m as u64
-                    + 4 * classed as u64
-                    + 10 * classes as u64
-                    + 6 * rest as u64
-                    + 11 * rows.len() as u64),
-        );
-        for (l, &(slot, _, _)) in chunk.iter().enumerate() {
-            let dst = &mut products[slot][..block.product_len];
-            // Every row is < product_len (checked offline), so the stores need no checks.
-            assert!(block.max_row < dst.len());
-            for (&row, s) in rows.iter().zip(sums.chunks_exact(L)) {
-                // SAFETY: row <= max_row < dst.len() (asserted above).
-                unsafe { *dst.get_unchecked_mut(row as usize) = s[l] };
-            }
+        // Lane l's row sums go straight into product l's slot; the lanes past the chunk's
+        // products into the scratch row.
+        assert!(sums.len() > block.max_row);
+        let mut dst = [sums.as_mut_ptr(); L];
+        for (d, &(slot, _, _)) in dst.iter_mut().zip(chunk) {
+            let p = &mut products[slot];
+            assert!(p.len() > block.max_row);
+            *d = p.as_mut_ptr();
         }
+        // SAFETY: every stored offset is 16 j or 16 k + 8 with j, k < M (built offline), so
+        // each 8-double read lies inside `y` (M records of 16); every row is <= max_row, inside
+        // each destination (asserted), and the destinations are distinct slots and the
+        // scratch; the kernel's path is supported by this CPU.
+        unsafe { kernel(&block.tensor, y, dst) };
+        counter.add(p as u64 * block.flops_per_product);
     }
 }
 
@@ -466,7 +453,7 @@ unsafe fn fill_records_avx2(a: [&[f64]; 4], b: [&[f64]; 4], scale: &[f64], y: &m
     }
 }
 
-pub(super) type RowsKernel = unsafe fn(&ClassedRows, &[f64], &mut [f64]);
+pub(super) type RowsKernel = unsafe fn(&ClassedRows, &[f64], [*mut f64; 4]);
 
 /// The state-product kernel of `path`.
 fn rows_kernel(path: KernelPath) -> RowsKernel {
@@ -484,8 +471,10 @@ fn rows_kernel(path: KernelPath) -> RowsKernel {
 /// multiply and add unfused.
 ///
 /// # Safety
-/// The entries' offsets must address 8 doubles inside `y`; `sums` holds 4 per row.
-pub(super) unsafe fn rows_portable(c: &ClassedRows, y: &[f64], sums: &mut [f64]) {
+/// The entries' offsets must address 8 doubles inside `y`; `dst[l]` is valid for writes at
+/// every stored row index (lane `l` of row `i` is written at `dst[l] + i`), and no two
+/// destinations overlap.
+pub(super) unsafe fn rows_portable(c: &ClassedRows, y: &[f64], dst: [*mut f64; 4]) {
     let e = &c.entries;
     for r in 0..e.rows.len() {
         let mut acc = [0.0f64; 8];
@@ -524,8 +513,10 @@ pub(super) unsafe fn rows_portable(c: &ClassedRows, y: &[f64], sums: &mut [f64])
         let s = c.row_scale[r];
         let total: [f64; 8] =
             std::array::from_fn(|l| s * (acc[l] + ((t[0][l] + t[1][l]) + (t[2][l] + t[3][l]))));
-        for l in 0..4 {
-            sums[r * 4 + l] = total[l] + total[l + 4];
+        let row = e.rows[r] as usize;
+        for (l, d) in dst.iter().enumerate() {
+            // SAFETY: see the function's contract.
+            unsafe { *d.add(row) = total[l] + total[l + 4] };
         }
     }
 }
@@ -536,7 +527,7 @@ pub(super) unsafe fn rows_portable(c: &ClassedRows, y: &[f64], sums: &mut [f64])
 /// As [`rows_portable`], and the CPU must have AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-pub(super) unsafe fn rows_avx2(c: &ClassedRows, y: &[f64], sums: &mut [f64]) {
+pub(super) unsafe fn rows_avx2(c: &ClassedRows, y: &[f64], dst: [*mut f64; 4]) {
     use std::arch::x86_64::*;
     let e = &c.entries;
     let yp = y.as_ptr();
@@ -629,8 +620,34 @@ pub(super) unsafe fn rows_avx2(c: &ClassedRows, y: &[f64], sums: &mut [f64]) {
             let hi = _mm256_add_pd(_mm256_add_pd(h0, h1), _mm256_add_pd(h2, h3));
             let lo = _mm256_mul_pd(f, _mm256_add_pd(acc_l, lo));
             let hi = _mm256_mul_pd(f, _mm256_add_pd(acc_h, hi));
-            _mm256_storeu_pd(sums.as_mut_ptr().add(r * 4), _mm256_add_pd(lo, hi));
+            store_lanes(
+                _mm256_add_pd(lo, hi),
+                dst,
+                *e.rows.get_unchecked(r) as usize,
+            );
         }
+    }
+}
+
+/// Lane `l` of `sums` to `dst[l] + row`.
+///
+/// # Safety
+/// As the kernels' `dst`; the CPU must have AVX.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+#[target_feature(enable = "avx")]
+unsafe fn store_lanes(sums: std::arch::x86_64::__m256d, dst: [*mut f64; 4], row: usize) {
+    use std::arch::x86_64::*;
+    let (lo, hi) = (
+        _mm256_castpd256_pd128(sums),
+        _mm256_extractf128_pd::<1>(sums),
+    );
+    // SAFETY: see the function's contract.
+    unsafe {
+        _mm_storel_pd(dst[0].add(row), lo);
+        _mm_storeh_pd(dst[1].add(row), lo);
+        _mm_storel_pd(dst[2].add(row), hi);
+        _mm_storeh_pd(dst[3].add(row), hi);
     }
 }
 
@@ -640,7 +657,7 @@ pub(super) unsafe fn rows_avx2(c: &ClassedRows, y: &[f64], sums: &mut [f64]) {
 /// As [`rows_portable`], and the CPU must have AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-pub(super) unsafe fn rows_avx512(c: &ClassedRows, y: &[f64], sums: &mut [f64]) {
+pub(super) unsafe fn rows_avx512(c: &ClassedRows, y: &[f64], dst: [*mut f64; 4]) {
     use std::arch::x86_64::*;
     let e = &c.entries;
     let yp = y.as_ptr();
@@ -715,7 +732,11 @@ pub(super) unsafe fn rows_avx512(c: &ClassedRows, y: &[f64], sums: &mut [f64]) {
             let total = _mm512_mul_pd(f, _mm512_add_pd(acc, rest));
             let lo = _mm512_castpd512_pd256(total);
             let hi = _mm512_extractf64x4_pd::<1>(total);
-            _mm256_storeu_pd(sums.as_mut_ptr().add(r * 4), _mm256_add_pd(lo, hi));
+            store_lanes(
+                _mm256_add_pd(lo, hi),
+                dst,
+                *e.rows.get_unchecked(r) as usize,
+            );
         }
     }
 }
@@ -746,6 +767,31 @@ fn chain_product<C: FlopCounter>(
         }
     }
     products[chain.slot] = out;
+}
+
+/// `kernel`'s row sums as 4 per stored row (lane after lane), for tests.
+///
+/// # Safety
+/// The entries' offsets must address 8 doubles inside `y`; the CPU runs `kernel`.
+#[cfg(test)]
+pub(super) unsafe fn row_sums(kernel: RowsKernel, c: &ClassedRows, y: &[f64]) -> Vec<f64> {
+    let len = c
+        .entries
+        .rows
+        .iter()
+        .map(|&r| r as usize + 1)
+        .max()
+        .unwrap_or(0);
+    let mut out = vec![vec![0.0; len]; 4];
+    let dst: [*mut f64; 4] = std::array::from_fn(|l| out[l].as_mut_ptr());
+    // SAFETY: every row is < len; the four buffers are distinct.
+    unsafe { kernel(c, y, dst) };
+    c.entries
+        .rows
+        .iter()
+        .flat_map(|&r| (0..4).map(move |l| (r, l)))
+        .map(|(r, l)| out[l][r as usize])
+        .collect()
 }
 
 #[cfg(test)]
@@ -855,9 +901,8 @@ mod tests {
         );
         let entries = &tensor.entries;
         let rows = entries.rows.len();
-        let mut reference = vec![0.0; rows * 4];
-        // SAFETY: offsets are 16 j and 16 k + 8 with j, k < m, `reference` holds 4 per row.
-        unsafe { rows_portable(&tensor, &y, &mut reference) };
+        // SAFETY: offsets are 16 j and 16 k + 8 with j, k < m.
+        let reference = unsafe { row_sums(rows_portable, &tensor, &y) };
         // Straight from the definition: every entry weighted by its stored value.
         for r in 0..rows {
             for l in 0..4 {
@@ -883,9 +928,8 @@ mod tests {
                 paths.push(rows_avx512);
             }
             for kernel in paths {
-                let mut out = vec![0.0; rows * 4];
                 // SAFETY: as above; the features were detected.
-                unsafe { kernel(&tensor, &y, &mut out) };
+                let out = unsafe { row_sums(kernel, &tensor, &y) };
                 for (a, b) in out.iter().zip(&reference) {
                     assert!((a - b).abs() < 1e-13, "{a} vs {b}");
                 }

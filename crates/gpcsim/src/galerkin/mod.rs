@@ -206,8 +206,9 @@ struct Evaluation {
     /// One chunk's coefficient records (see [`QuadraticBlock`]), plus room to align them to
     /// 64 bytes.
     interleaved: Vec<f64>,
-    /// The quadratic block's row sums, `LANES` per row.
-    sums: Vec<f64>,
+    /// Where the quadratic kernels write the lanes of a chunk that has fewer than `LANES`
+    /// products (one product's length).
+    scratch: Vec<f64>,
     inner: Vec<f64>,
     time_values: Vec<f64>,
     node_states: Vec<f64>,
@@ -328,12 +329,7 @@ impl Galerkin {
                         .as_ref()
                         .map_or(0, |_| self.m * QuadraticBlock::RECORD + 8)
                 ],
-                sums: vec![
-                    0.0;
-                    self.quadratic
-                        .as_ref()
-                        .map_or(0, |b| b.tensor.entries.rows.len() * QuadraticBlock::LANES)
-                ],
+                scratch: vec![0.0; self.quadratic.as_ref().map_or(0, |b| b.product_len)],
                 inner: vec![0.0; max_inner.max(self.m)],
                 time_values: vec![0.0; self.system.time_functions.len()],
                 node_states,

@@ -118,6 +118,8 @@ pub(super) struct QuadraticBlock {
     pub(super) product_len: usize,
     /// The largest row index stored (`< product_len`).
     pub(super) max_row: usize,
+    /// Floating-point operations of one chunk's pass per product it holds.
+    pub(super) flops_per_product: u64,
 }
 
 impl QuadraticBlock {
@@ -357,9 +359,20 @@ impl Galerkin {
             }
             let max_row = tensor.entries.rows.iter().copied().max().unwrap_or(0) as usize;
             assert!(max_row < b_out.len(), "rows of the output basis");
+            // Per product (two lanes of each record half): 2 per basis index to scale its
+            // factors; 4 per class entry (an FMA); 10 per class (3 adds and an FMA); 6 per
+            // rest entry (a mul and an FMA); per row 11 (3 adds for the rest, 1 to add it, 1
+            // mul by the row's factor, 1 to add the halves).
+            let (classed, rest) = tensor.split();
+            let flops_per_product = 2 * m as u64
+                + 4 * classed as u64
+                + 10 * tensor.class_weight.len() as u64
+                + 6 * rest as u64
+                + 11 * tensor.entries.rows.len() as u64;
             let block = QuadraticBlock {
                 product_len: b_out.len(),
                 max_row,
+                flops_per_product,
                 scale: scale[..m].to_vec(),
                 tensor,
                 chunks: lanes
