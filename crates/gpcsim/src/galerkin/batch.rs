@@ -8,8 +8,9 @@
 //! ```
 //!
 //! Every lane executes, in the same order, the operations the one-scenario kernel executes for
-//! that scenario (the state products' fused multiply-adds with the same four accumulators per
-//! half, the inner sums, the multiplier rows, the integrator's updates), so each lane's
+//! that scenario (the state products' factors scaled to the monic basis, their fused
+//! multiply-adds class by class with the same four accumulators per half, the inner sums, the
+//! multiplier rows, the integrator's updates), so each lane's
 //! prediction is bit for bit the one of [`Galerkin::predict`] on the same CPU and dispatch path.
 //! What is shared across the lanes is what the scenarios share: every tensor entry and its
 //! index are loaded once per group of `L` scenarios instead of once per scenario, and the

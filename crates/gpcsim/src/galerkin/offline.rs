@@ -696,3 +696,46 @@ fn projection_rule(
     }
     Ok(Projection { rule, phi, inputs })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The truck's state-product weights in the monic basis are the Hermite linearization
+    /// coefficients `1 / Π_d (s−i)!(s−j)!(s−k)!` (halved on the diagonal), to the classes'
+    /// tolerance, and nearly all of them fall in classes.
+    #[test]
+    fn hermite_weights_are_the_linearization_coefficients() {
+        let g = Galerkin::new(&crate::test_models::truck(), 4, SolverSettings::default()).unwrap();
+        assert!(g.families.iter().all(|f| *f == Family::Hermite));
+        let block = g.quadratic.as_ref().unwrap();
+        let out = Basis::total_degree(4, 5).unwrap();
+        let fact = |n: i64| (1..=n).product::<i64>() as f64;
+        let t = &block.tensor;
+        let rec = QuadraticBlock::RECORD;
+        for r in 0..t.entries.rows.len() {
+            let i = out.multi_index(t.entries.rows[r] as usize);
+            for n in t.entries.range(r) {
+                let w = t.entries.index[n];
+                let (j, k) = ((w as u32) as usize / rec, (w >> 32) as usize / rec);
+                let (a, b) = (out.multi_index(j), out.multi_index(k));
+                let mut denominator = 1.0;
+                for d in 0..4 {
+                    let (x, y, z) = (i[d] as i64, a[d] as i64, b[d] as i64);
+                    let s = (x + y + z) / 2;
+                    assert!((x + y + z) % 2 == 0 && s >= x && s >= y && s >= z);
+                    denominator *= fact(s - x) * fact(s - y) * fact(s - z);
+                }
+                let exact = if j == k { 0.5 } else { 1.0 } / denominator;
+                let v = t.entries.values[n];
+                assert!(
+                    (v - exact).abs() <= ClassedRows::SAME_WEIGHT * exact,
+                    "row {r}: {v} against {exact}"
+                );
+            }
+        }
+        let (classed, rest) = t.split();
+        assert_eq!(classed + rest, 3465);
+        assert!(classed >= 3400, "{classed} of 3465 in classes");
+    }
+}

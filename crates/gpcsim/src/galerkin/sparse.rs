@@ -167,3 +167,37 @@ impl ClassedRows {
         (self.entries.nnz() - rest, rest)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Weights within eight ulps share one class and its median weight; runs shorter than
+    /// `MIN_CLASS` and outliers stay in the rest with their own weights.
+    #[test]
+    fn classes_share_weights_within_eight_ulps() {
+        let third = 1.0 / 3.0;
+        let near = third * (1.0 + 4.0 * f64::EPSILON);
+        let far = third * (1.0 + 40.0 * f64::EPSILON);
+        let mut entries: Vec<(u64, f64)> = (0..5).map(|n| (n, 0.5)).collect();
+        entries.extend((5..8).map(|n| (n, 0.25)));
+        entries.extend([(8, third), (9, third), (10, near), (11, third), (12, far)]);
+        let mut c = ClassedRows::new();
+        c.push_row(7, 2.0, entries);
+        assert_eq!(c.entries.rows, [7]);
+        assert_eq!(c.row_scale, [2.0]);
+        assert_eq!(c.classes(0), 0..2);
+        // Ascending weight: the 1/3 class (4 entries, median 1/3) before the 1/2 class (5).
+        assert_eq!(c.class_weight, [third, 0.5]);
+        assert_eq!(c.class_end, [4, 9]);
+        assert_eq!(c.rest_start(0), 9);
+        assert_eq!(c.split(), (9, 4));
+        let rest: Vec<f64> = c.entries.values[9..].to_vec();
+        assert_eq!(rest, [0.25, 0.25, 0.25, far]);
+        // Every class entry stores its class's weight; every entry is kept once.
+        assert!(c.entries.values[..4].iter().all(|&v| v == third));
+        let mut index = c.entries.index.clone();
+        index.sort();
+        assert_eq!(index, (0..13).collect::<Vec<u64>>());
+    }
+}
