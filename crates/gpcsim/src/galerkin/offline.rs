@@ -1,7 +1,7 @@
 //! The offline phase: bases, exact input PCEs, the sparse tensors restricted to the rows that
 //! are read, and the compiled groups of terms (see the [module docs](super)).
 
-use super::sparse::SparseRows;
+use super::sparse::{ClassedRows, SparseRows};
 use super::*;
 use crate::input_map::InputMap;
 use crate::system::grouping::{GroupedTerms, KappaPart};
@@ -87,18 +87,39 @@ impl Ell {
 /// `a_j b_k + a_k b_j`, the symmetric pair `(j,k), (k,j)` of every product at once (the
 /// swapped half is stored rather than shuffled per entry: measured faster). A diagonal entry `(j, j)` is stored with half its
 /// value (exact), so that it takes the same form.
+///
+/// The records hold the coefficients in the *monic* basis, `σ_j a_j` with `σ_j = ‖π_j‖` the
+/// norm of the monic polynomial `π_j = σ_j Φ_j`, and a row `i` is computed in that basis and
+/// multiplied back by `σ_i`:
+///
+/// ```text
+/// ⟨Φ_i Φ_j Φ_k⟩ = σ_i σ_j σ_k w_ijk,   w_ijk = ⟨π_i π_j π_k⟩ / (‖π_i‖² ‖π_j‖² ‖π_k‖²)
+/// ```
+///
+/// For Hermite `w_ijk = 1 / Π_d (s_d − i_d)! (s_d − j_d)! (s_d − k_d)!` with `2 s_d = i_d + j_d + k_d`
+/// (the linearization coefficients): a few integers' reciprocals (7 values in the degree-4
+/// truck's 3,465 entries), so that nearly every entry of a row falls in one of about three
+/// classes of one weight ([`ClassedRows`]) and needs neither its own value nor a multiply.
+///
+/// ## Reference
+/// R. Askey, *Orthogonal Polynomials and Special Functions*, SIAM 1975, lecture 5
+/// (linearization of products of Hermite polynomials).
 #[derive(Debug, Clone)]
 pub(super) struct QuadraticBlock {
     /// The rows read: entries `(j, k)` with `j <= k`, stored as the double offsets
-    /// `16 j | (16 k + 8) << 32` into the chunk's records (one load for both); diagonal values
-    /// halved.
-    pub(super) entries: SparseRows<u64>,
+    /// `16 j | (16 k + 8) << 32` into the chunk's records (one load for both), weights
+    /// `w_ijk` (diagonal ones halved), in classes; each row's factor `σ_i`.
+    pub(super) tensor: ClassedRows,
+    /// `σ_j` of every basis index `j < M`, that the records are multiplied by.
+    pub(super) scale: Vec<f64>,
     /// Each chunk's products: (product slot, state a, state b), at most `LANES` of them.
     pub(super) chunks: Vec<Vec<(usize, usize, usize)>>,
     /// Length of every product slot of the block (the size of the rows' basis).
     pub(super) product_len: usize,
     /// The largest row index stored (`< product_len`).
     pub(super) max_row: usize,
+    /// Floating-point operations of one chunk's pass per product it holds.
+    pub(super) flops_per_product: u64,
 }
 
 impl QuadraticBlock {
@@ -295,7 +316,8 @@ impl Galerkin {
             let b_out = basis_of(q_max)?;
             let t = TensorBuilder::new(&families, &[&b_out, &basis, &basis])?
                 .build_with_limits(Self::tensor_limits())?;
-            let mut entries: SparseRows<u64> = SparseRows::new();
+            let scale = monic_scales(&families, &b_out);
+            let mut tensor = ClassedRows::new();
             let pack = |j: u32, k: u32| j as u64 | (k as u64) << 32;
             let record = QuadraticBlock::RECORD as u64;
             assert!(
@@ -305,17 +327,20 @@ impl Galerkin {
             let rec = record as u32;
             let mut used = 0usize;
             for &r in &rows {
+                let mut row = Vec::new();
+                let si = scale[r as usize];
                 for (idx, v) in t.row(r as usize) {
                     let (j, k) = (idx[0], idx[1]);
                     used += 1;
+                    let w = v / (si * scale[j as usize] * scale[k as usize]);
                     if j == k {
                         // Halving is exact: the record form counts the diagonal twice.
-                        entries.push_entry(pack(j * rec, k * rec + rec / 2), 0.5 * v);
+                        row.push((pack(j * rec, k * rec + rec / 2), 0.5 * w));
                     } else if j < k {
-                        entries.push_entry(pack(j * rec, k * rec + rec / 2), v);
+                        row.push((pack(j * rec, k * rec + rec / 2), w));
                     }
                 }
-                entries.end_row(r);
+                tensor.push_row(r, si, row);
             }
             tensors.push(TensorReport {
                 name: format!(
@@ -332,12 +357,24 @@ impl Galerkin {
                 product_slots.insert(mono.clone(), slot);
                 lanes.push((slot, f[0], f[1]));
             }
-            let max_row = entries.rows.iter().copied().max().unwrap_or(0) as usize;
+            let max_row = tensor.entries.rows.iter().copied().max().unwrap_or(0) as usize;
             assert!(max_row < b_out.len(), "rows of the output basis");
+            // Per product (two lanes of each record half): 2 per basis index to scale its
+            // factors; 4 per class entry (an FMA); 10 per class (3 adds and an FMA); 6 per
+            // rest entry (a mul and an FMA); per row 11 (3 adds for the rest, 1 to add it, 1
+            // mul by the row's factor, 1 to add the halves).
+            let (classed, rest) = tensor.split();
+            let flops_per_product = 2 * m as u64
+                + 4 * classed as u64
+                + 10 * tensor.class_weight.len() as u64
+                + 6 * rest as u64
+                + 11 * tensor.entries.rows.len() as u64;
             let block = QuadraticBlock {
                 product_len: b_out.len(),
                 max_row,
-                entries,
+                flops_per_product,
+                scale: scale[..m].to_vec(),
+                tensor,
                 chunks: lanes
                     .chunks(QuadraticBlock::LANES)
                     .map(<[_]>::to_vec)
@@ -479,6 +516,34 @@ impl Galerkin {
             }
         }
         Ok(x0)
+    }
+}
+
+/// `σ_i = Π_d ‖π_{α_d}‖` of every term of `basis`: the norms of the monic polynomials, that
+/// take an orthonormal coefficient to the monic basis's ([`QuadraticBlock`]). All 1 where some
+/// norm is too large or small for the scaled weights to stay normal doubles (very high
+/// degrees): the kernels then read the orthonormal weights themselves.
+fn monic_scales(families: &[Family], basis: &Basis) -> Vec<f64> {
+    // Factors within 10^±90: a weight divided by three of them stays far from overflow and
+    // from subnormals.
+    const RANGE: f64 = 1e90;
+    let scale: Vec<f64> = (0..basis.len())
+        .map(|i| {
+            basis
+                .multi_index(i)
+                .iter()
+                .zip(families)
+                .map(|(&a, f)| f.monic_norm_squared(a as usize).sqrt())
+                .product()
+        })
+        .collect();
+    if scale
+        .iter()
+        .all(|s: &f64| s.is_finite() && (1.0 / RANGE..=RANGE).contains(s))
+    {
+        scale
+    } else {
+        vec![1.0; basis.len()]
     }
 }
 
@@ -630,4 +695,47 @@ fn projection_rule(
         );
     }
     Ok(Projection { rule, phi, inputs })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The truck's state-product weights in the monic basis are the Hermite linearization
+    /// coefficients `1 / Π_d (s−i)!(s−j)!(s−k)!` (halved on the diagonal), to the classes'
+    /// tolerance, and nearly all of them fall in classes.
+    #[test]
+    fn hermite_weights_are_the_linearization_coefficients() {
+        let g = Galerkin::new(&crate::test_models::truck(), 4, SolverSettings::default()).unwrap();
+        assert!(g.families.iter().all(|f| *f == Family::Hermite));
+        let block = g.quadratic.as_ref().unwrap();
+        let out = Basis::total_degree(4, 5).unwrap();
+        let fact = |n: i64| (1..=n).product::<i64>() as f64;
+        let t = &block.tensor;
+        let rec = QuadraticBlock::RECORD;
+        for r in 0..t.entries.rows.len() {
+            let i = out.multi_index(t.entries.rows[r] as usize);
+            for n in t.entries.range(r) {
+                let w = t.entries.index[n];
+                let (j, k) = ((w as u32) as usize / rec, (w >> 32) as usize / rec);
+                let (a, b) = (out.multi_index(j), out.multi_index(k));
+                let mut denominator = 1.0;
+                for d in 0..4 {
+                    let (x, y, z) = (i[d] as i64, a[d] as i64, b[d] as i64);
+                    let s = (x + y + z) / 2;
+                    assert!((x + y + z) % 2 == 0 && s >= x && s >= y && s >= z);
+                    denominator *= fact(s - x) * fact(s - y) * fact(s - z);
+                }
+                let exact = if j == k { 0.5 } else { 1.0 } / denominator;
+                let v = t.entries.values[n];
+                assert!(
+                    (v - exact).abs() <= ClassedRows::SAME_WEIGHT * exact,
+                    "row {r}: {v} against {exact}"
+                );
+            }
+        }
+        let (classed, rest) = t.split();
+        assert_eq!(classed + rest, 3465);
+        assert!(classed >= 3400, "{classed} of 3465 in classes");
+    }
 }
