@@ -276,7 +276,12 @@ fn sums_avx2<const R: usize>(rows: [&[f64]; R], c: Option<[f64; R]>) -> [f64; R]
     use std::arch::x86_64::*;
     let len = rows[0].len();
     let full = len - len % 16;
-    let rows = rows.map(|r| &r[..len]);
+    // Plain loops, not `array::map`/`from_fn`: their closures would be called out of line,
+    // passing registers through memory.
+    let mut rows = rows;
+    for r in &mut rows {
+        *r = &r[..len];
+    }
     let load = |r: &[f64], j: usize| -> __m256d {
         let v = &r[j..j + 4];
         // SAFETY: `v` holds 4 values.
@@ -294,7 +299,10 @@ fn sums_avx2<const R: usize>(rows: [&[f64]; R], c: Option<[f64; R]>) -> [f64; R]
             }
         }
         Some(c) => {
-            let cv = c.map(|c| _mm256_set1_pd(c));
+            let mut cv = [_mm256_setzero_pd(); R];
+            for (v, &c) in cv.iter_mut().zip(&c) {
+                *v = _mm256_set1_pd(c);
+            }
             for j in (0..full).step_by(16) {
                 for ((a, row), &cv) in acc.iter_mut().zip(&rows).zip(&cv) {
                     for (k, a) in a.iter_mut().enumerate() {
@@ -305,12 +313,18 @@ fn sums_avx2<const R: usize>(rows: [&[f64]; R], c: Option<[f64; R]>) -> [f64; R]
             }
         }
     }
-    std::array::from_fn(|r| {
+    let mut out = [0.0; R];
+    for (r, o) in out.iter_mut().enumerate() {
         let a = &acc[r];
         // Lane i of t: (a_i + a_{i+4}) + (a_{i+8} + a_{i+12}).
         let t = _mm256_add_pd(_mm256_add_pd(a[0], a[1]), _mm256_add_pd(a[2], a[3]));
-        finish(t, &rows[r][full..], c.map(|c| c[r]))
-    })
+        let centre = match c {
+            None => None,
+            Some(c) => Some(c[r]),
+        };
+        *o = finish(t, &rows[r][full..], centre);
+    }
+    out
 }
 
 /// [`sums_avx2`] with two AVX-512 accumulators of eight lanes per row (bit-identical too).
@@ -320,7 +334,10 @@ fn sums_avx512<const R: usize>(rows: [&[f64]; R], c: Option<[f64; R]>) -> [f64; 
     use std::arch::x86_64::*;
     let len = rows[0].len();
     let full = len - len % 16;
-    let rows = rows.map(|r| &r[..len]);
+    let mut rows = rows;
+    for r in &mut rows {
+        *r = &r[..len];
+    }
     let load = |r: &[f64], j: usize| -> __m512d {
         let v = &r[j..j + 8];
         // SAFETY: `v` holds 8 values.
@@ -338,7 +355,10 @@ fn sums_avx512<const R: usize>(rows: [&[f64]; R], c: Option<[f64; R]>) -> [f64; 
             }
         }
         Some(c) => {
-            let cv = c.map(|c| _mm512_set1_pd(c));
+            let mut cv = [_mm512_setzero_pd(); R];
+            for (v, &c) in cv.iter_mut().zip(&c) {
+                *v = _mm512_set1_pd(c);
+            }
             for j in (0..full).step_by(16) {
                 for ((a, row), &cv) in acc.iter_mut().zip(&rows).zip(&cv) {
                     for (k, a) in a.iter_mut().enumerate() {
@@ -349,13 +369,19 @@ fn sums_avx512<const R: usize>(rows: [&[f64]; R], c: Option<[f64; R]>) -> [f64; 
             }
         }
     }
-    std::array::from_fn(|r| {
+    let mut out = [0.0; R];
+    for (r, o) in out.iter_mut().enumerate() {
         let [lo, hi] = acc[r];
         // a_i + a_{i+4} (lo) and a_{i+8} + a_{i+12} (hi), for i < 4.
         let p = _mm256_add_pd(_mm512_castpd512_pd256(lo), _mm512_extractf64x4_pd::<1>(lo));
         let q = _mm256_add_pd(_mm512_castpd512_pd256(hi), _mm512_extractf64x4_pd::<1>(hi));
-        finish(_mm256_add_pd(p, q), &rows[r][full..], c.map(|c| c[r]))
-    })
+        let centre = match c {
+            None => None,
+            Some(c) => Some(c[r]),
+        };
+        *o = finish(_mm256_add_pd(p, q), &rows[r][full..], centre);
+    }
+    out
 }
 
 /// `(t_0 + t_2) + (t_1 + t_3)`, then the `rest` added in order: the end of the shared order.
@@ -396,8 +422,14 @@ fn record_rows<const R: usize>(
         .zip(m2.chunks_exact_mut(R))
         .enumerate()
     {
-        let rows: [&[f64]; R] = std::array::from_fn(|i| row(g * R + i));
-        let mu = sums(rows, None).map(|s| s / lanes as f64);
+        let mut rows: [&[f64]; R] = [&[]; R];
+        for (i, r) in rows.iter_mut().enumerate() {
+            *r = row(g * R + i);
+        }
+        let mut mu = sums(rows, None);
+        for v in &mut mu {
+            *v /= lanes as f64;
+        }
         m.copy_from_slice(&mu);
         q.copy_from_slice(&sums(rows, Some(mu)));
     }

@@ -1,24 +1,32 @@
-//! The batch kernel: buffers, the compiled right-hand side over the lanes, and the time loop.
+//! The batch kernel: buffers, the compiled right-hand side over blocks of lanes, and the time
+//! loop.
 
 use super::aligned::LaneBuf;
+#[cfg(target_arch = "x86_64")]
+use super::block::{Avx2Blocks, Avx512Blocks};
+use super::block::{Packs, Rows, Runner, Sink};
 use super::dispatch::Isa;
 use super::kappa::stage_kappas;
-use super::plan::{BatchPlan, Op, Row, Target};
+use super::plan::BatchPlan;
 use crate::integrate::{Real, Stages, explicit_step};
 
 /// All buffers of a batch of up to `capacity` lanes; rows of `lanes` values.
 #[derive(Debug, Clone)]
 pub(super) struct Buffers<T: Copy> {
     pub(super) x: LaneBuf<T>,
+    /// The states after a fused Euler step (empty unless the plan [fuses](BatchPlan::fuses_euler)).
+    x_next: LaneBuf<T>,
     /// The integrator's stage buffers.
     stages: Stages<T>,
     /// Input monomials `U_u`.
     u: LaneBuf<T>,
     /// Weight rows `W = κ U`.
     w: LaneBuf<T>,
-    /// Table monomials, then a row of ones.
-    mono: LaneBuf<T>,
-    tmp: LaneBuf<T>,
+    /// The state monomials of one block, rows of [`MAX_BLOCK`] (or fewer) lanes, then a row of
+    /// ones.
+    block: LaneBuf<T>,
+    /// The same for one lane.
+    lane: Vec<T>,
     /// Kappas at each stage time `t_k + cᵢ Δt`.
     kappa: Vec<Vec<f64>>,
     tf: Vec<f64>,
@@ -31,13 +39,23 @@ impl<T: Real> Buffers<T> {
         let z = T::from_f64(0.0);
         let n = plan.states() * capacity;
         let tableau = plan.settings.integrator.tableau();
+        let fused = plan.fuses_euler();
+        let rows = plan.monomials + 1;
+        let one = T::from_f64(1.0);
+        // Monomial rows of up to MAX_BLOCK lanes; the last row of a block of width W is at
+        // (rows − 1)·W, so fill everything from the smallest such start with ones.
+        let mut block = LaneBuf::new(z, rows * MAX_BLOCK);
+        block[plan.monomials..].fill(one);
+        let mut lane = vec![z; rows];
+        lane[plan.monomials] = one;
         Self {
             x: LaneBuf::new(z, n),
-            stages: Stages::new(tableau, n),
+            x_next: LaneBuf::new(z, if fused { n } else { 0 }),
+            stages: Stages::new(tableau, if fused { 0 } else { n }),
             u: LaneBuf::new(z, plan.input_monomials.len() * capacity),
             w: LaneBuf::new(z, plan.weights.len() * capacity),
-            mono: LaneBuf::new(z, (plan.monomials + 1) * capacity),
-            tmp: LaneBuf::new(z, capacity),
+            block,
+            lane,
             kappa: vec![plan.kappa_const.clone(); tableau.stages()],
             tf: vec![0.0; plan.time_functions.len()],
             np_inputs: vec![0.0; plan.inputs],
@@ -45,7 +63,7 @@ impl<T: Real> Buffers<T> {
         }
     }
 
-    /// Initial states, input monomials and the row of ones of `lanes` lanes.
+    /// Initial states, input monomials and weights of `lanes` lanes.
     pub(super) fn load(&mut self, plan: &BatchPlan, inputs: &[f64], lanes: usize) {
         for l in 0..lanes {
             for (j, v) in self.np_inputs.iter_mut().enumerate() {
@@ -63,8 +81,6 @@ impl<T: Real> Buffers<T> {
                 self.w[i * lanes + l] = T::from_f64(v);
             }
         }
-        let ones = plan.monomials * lanes;
-        self.mono[ones..ones + lanes].fill(T::from_f64(1.0));
     }
 
     /// The kappas at the stage times of step `k`: the timed ones from the plan's table (the
@@ -83,130 +99,41 @@ impl<T: Real> Buffers<T> {
     }
 }
 
-#[inline(always)]
-fn row<T>(v: &[T], r: usize, lanes: usize) -> &[T] {
-    &v[r * lanes..(r + 1) * lanes]
-}
+/// Widest block of lanes a kernel runs at once (AVX-512: eight packs of eight).
+pub(super) const MAX_BLOCK: usize = 64;
 
+/// The polynomial part of `f(t, x)` of every lane into `sink`: blocks of `R::WIDTH` lanes, the
+/// last one ending at the last lane (overlapping the one before: its lanes are computed again,
+/// to the same values, since lanes are independent and every sink writes apart from what the
+/// block reads); batches narrower than a block lane by lane. Returns whether an Euler sink
+/// received a non-finite value.
 #[inline(always)]
-fn row_mut<T>(v: &mut [T], r: usize, lanes: usize) -> &mut [T] {
-    &mut v[r * lanes..(r + 1) * lanes]
-}
-
-#[inline(always)]
-fn src<'a, T>(r: Row, x: &'a [T], mono: &'a [T], lanes: usize) -> &'a [T] {
-    match r {
-        Row::State(s) => row(x, s, lanes),
-        Row::Mono(m) => row(mono, m, lanes),
+fn blocks<T: Real, R: Runner<T>>(
+    plan: &BatchPlan,
+    rows: &Rows<'_, T>,
+    scratch: &mut Scratch<'_, T>,
+    sink: &mut Sink<'_, T>,
+) -> bool {
+    let lanes = rows.lanes;
+    let mut bad = false;
+    if lanes < R::WIDTH {
+        for base in 0..lanes {
+            bad |= Packs::<[T; 1], 1>::run(&plan.code, rows, base, scratch.lane, sink);
+        }
+        return bad;
     }
-}
-
-/// `[f(0), …, f(N − 1)]`.
-#[inline(always)]
-fn arr<X, const N: usize>(f: impl FnMut(usize) -> X) -> [X; N] {
-    std::array::from_fn(f)
-}
-
-/// `$go!(n)` for the literal `n` equal to `$len` (1 to [`FUSE`](super::FUSE) = 8).
-macro_rules! by_len {
-    ($len:expr, $go:ident) => {
-        match $len {
-            1 => $go!(1),
-            2 => $go!(2),
-            3 => $go!(3),
-            4 => $go!(4),
-            5 => $go!(5),
-            6 => $go!(6),
-            7 => $go!(7),
-            _ => $go!(8),
-        }
-    };
-}
-
-/// `t (=|+=) Σ_{i<N} k_i s_i`, left to right.
-#[inline(always)]
-fn sum_n<T: Real, const N: usize>(t: &mut [T], add: bool, k: [T; N], s: [&[T]; N]) {
-    let len = t.len();
-    let s = s.map(|r| &r[..len]);
-    if add {
-        for l in 0..len {
-            let mut v = t[l];
-            for i in 0..N {
-                v = v + k[i] * s[i][l];
-            }
-            t[l] = v;
-        }
-    } else {
-        for l in 0..len {
-            let mut v = k[0] * s[0][l];
-            for i in 1..N {
-                v = v + k[i] * s[i][l];
-            }
-            t[l] = v;
-        }
+    let last = lanes - R::WIDTH;
+    for base in (0..last).step_by(R::WIDTH).chain(std::iter::once(last)) {
+        bad |= R::run(&plan.code, rows, base, scratch.block, sink);
     }
+    bad
 }
 
-/// `t (=|+=) Σ_{i<N} w_i s_i`, left to right.
-#[inline(always)]
-fn wsum_n<T: Real, const N: usize>(t: &mut [T], add: bool, w: [&[T]; N], s: [&[T]; N]) {
-    let len = t.len();
-    let s = s.map(|r| &r[..len]);
-    let w = w.map(|r| &r[..len]);
-    if add {
-        for l in 0..len {
-            let mut v = t[l];
-            for i in 0..N {
-                v = v + w[i][l] * s[i][l];
-            }
-            t[l] = v;
-        }
-    } else {
-        for l in 0..len {
-            let mut v = w[0][l] * s[0][l];
-            for i in 1..N {
-                v = v + w[i][l] * s[i][l];
-            }
-            t[l] = v;
-        }
-    }
-}
-
-/// `t (=|+=) Σ_{i<N} u_i (k_i s_i)`, left to right.
-#[inline(always)]
-fn scaled_n<T: Real, const N: usize>(
-    t: &mut [T],
-    add: bool,
-    u: [&[T]; N],
-    k: [T; N],
-    s: [&[T]; N],
-) {
-    let len = t.len();
-    let s = s.map(|r| &r[..len]);
-    let u = u.map(|r| &r[..len]);
-    if add {
-        for l in 0..len {
-            let mut v = t[l];
-            for i in 0..N {
-                v = v + u[i][l] * (k[i] * s[i][l]);
-            }
-            t[l] = v;
-        }
-    } else {
-        for l in 0..len {
-            let mut v = u[0][l] * (k[0] * s[0][l]);
-            for i in 1..N {
-                v = v + u[i][l] * (k[i] * s[i][l]);
-            }
-            t[l] = v;
-        }
-    }
-}
-
-/// The polynomial part of `f(t, x)` of every lane into `out`, then the non-polynomial terms.
+/// The right-hand side of every lane into `out`: the polynomial part block by block, then the
+/// non-polynomial terms lane by lane.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn rhs<T: Real>(
+fn rhs<T: Real, R: Runner<T>>(
     plan: &BatchPlan,
     lanes: usize,
     t: f64,
@@ -217,92 +144,15 @@ fn rhs<T: Real>(
     b: &mut Kernel<'_, T>,
     out: &mut [T],
 ) {
-    let kv = |i: usize| T::from_f64(kappa[i]);
-    for op in &plan.program {
-        match op {
-            Op::Mono { dst, steps } => {
-                // Each row is its own loop: the rows of one pass only read rows below `dst`.
-                let (done, rest) = b.mono.split_at_mut(dst * lanes);
-                for (out, &(a, var)) in rest.chunks_exact_mut(lanes).zip(steps) {
-                    let a = match a {
-                        Row::State(s) => row(x, s, lanes),
-                        Row::Mono(m) => row(done, m, lanes),
-                    };
-                    let v = row(x, var, lanes);
-                    for ((o, &a), &v) in out.iter_mut().zip(a).zip(v) {
-                        *o = a * v;
-                    }
-                }
-            }
-            Op::Sum { target, add, terms } => {
-                let mono = &*b.mono;
-                let t = match *target {
-                    Target::Rate(e) => row_mut(out, e, lanes),
-                    Target::Tmp => &mut b.tmp[..lanes],
-                };
-                let ks = |n: usize| kv(terms[n].0);
-                let ss = |n: usize| src(terms[n].1, x, mono, lanes);
-                macro_rules! go {
-                    ($n:literal) => {
-                        sum_n::<T, $n>(t, *add, arr(ks), arr(ss))
-                    };
-                }
-                by_len!(terms.len(), go)
-            }
-            Op::Weighted {
-                equation,
-                add,
-                terms,
-            } => {
-                let mono = &*b.mono;
-                let t = row_mut(out, *equation, lanes);
-                let ws = |n: usize| row(b.w, terms[n].0, lanes);
-                let ss = |n: usize| src(terms[n].1, x, mono, lanes);
-                macro_rules! go {
-                    ($n:literal) => {
-                        wsum_n::<T, $n>(t, *add, arr(ws), arr(ss))
-                    };
-                }
-                by_len!(terms.len(), go)
-            }
-            Op::Scaled {
-                equation,
-                add,
-                terms,
-            } => {
-                let mono = &*b.mono;
-                let t = row_mut(out, *equation, lanes);
-                let us = |n: usize| row(b.u, terms[n].0, lanes);
-                let ks = |n: usize| kv(terms[n].1);
-                let ss = |n: usize| src(terms[n].2, x, mono, lanes);
-                macro_rules! go {
-                    ($n:literal) => {
-                        scaled_n::<T, $n>(t, *add, arr(us), arr(ks), arr(ss))
-                    };
-                }
-                by_len!(terms.len(), go)
-            }
-            Op::Apply {
-                equation,
-                add,
-                input,
-            } => {
-                let t = row_mut(out, *equation, lanes);
-                let u = row(b.u, *input, lanes);
-                let tmp = &b.tmp[..lanes];
-                if *add {
-                    for ((o, &u), &v) in t.iter_mut().zip(u).zip(tmp) {
-                        *o = *o + u * v;
-                    }
-                } else {
-                    for ((o, &u), &v) in t.iter_mut().zip(u).zip(tmp) {
-                        *o = u * v;
-                    }
-                }
-            }
-            Op::Zero { equation } => row_mut(out, *equation, lanes).fill(T::from_f64(0.0)),
-        }
-    }
+    let rows = Rows {
+        bounds: &plan.bounds,
+        x,
+        u: b.u,
+        w: b.w,
+        lanes,
+        kappa,
+    };
+    blocks::<T, R>(plan, &rows, &mut b.scratch, &mut Sink::Rates(out));
     if !plan.nonpolynomial.is_empty() {
         for l in 0..lanes {
             for (j, v) in b.np_inputs.iter_mut().enumerate() {
@@ -319,34 +169,81 @@ fn rhs<T: Real>(
     }
 }
 
+/// The block scratch: the state monomials of one block (rows of its width), and of one lane.
+struct Scratch<'a, T> {
+    block: &'a mut [T],
+    lane: &'a mut [T],
+}
+
 /// The buffers [`rhs`] works in, borrowed apart from the state and rate buffers.
 struct Kernel<'a, T> {
     u: &'a [T],
     w: &'a [T],
-    mono: &'a mut [T],
-    tmp: &'a mut [T],
+    scratch: Scratch<'a, T>,
     np_inputs: &'a mut [f64],
     np_states: &'a mut [f64],
+}
+
+/// One forward-Euler step (any one-stage tableau) without non-polynomial terms, fused: each
+/// rate goes from the registers straight into `x_next = x + (Δt/D)·rate`, flagged for
+/// finiteness there, and `x_next` becomes `x`. The same operations as [`explicit_step`]'s
+/// `f` then `axpy_check`, without storing and reloading the rates.
+#[inline(always)]
+fn euler_step<T: Real, R: Runner<T>>(plan: &BatchPlan, lanes: usize, b: &mut Buffers<T>) -> bool {
+    let tableau = plan.settings.integrator.tableau();
+    let scale = T::from_f64(plan.grid.dt() / tableau.b_denominator);
+    let Buffers {
+        x,
+        x_next,
+        u,
+        w,
+        block,
+        lane,
+        kappa,
+        ..
+    } = b;
+    let rows = Rows {
+        bounds: &plan.bounds,
+        x: &x[..],
+        u: &u[..],
+        w: &w[..],
+        lanes,
+        kappa: &kappa[0],
+    };
+    let mut scratch = Scratch {
+        block: &mut block[..],
+        lane: &mut lane[..],
+    };
+    let mut sink = Sink::Euler {
+        next: &mut x_next[..],
+        scale,
+    };
+    let bad = blocks::<T, R>(plan, &rows, &mut scratch, &mut sink);
+    std::mem::swap(x, x_next);
+    bad
 }
 
 /// One time step from `t_k` of `lanes` lanes, in place in `b.x`; the kappas of step `k` must be
 /// in `b.kappa`. Returns whether any new state is non-finite.
 #[inline(always)]
-pub(super) fn step<T: Real>(
+pub(super) fn step<T: Real, R: Runner<T>>(
     plan: &BatchPlan,
     lanes: usize,
     k: usize,
     b: &mut Buffers<T>,
     inputs: &[f64],
 ) -> bool {
+    if plan.fuses_euler() {
+        return euler_step::<T, R>(plan, lanes, b);
+    }
     let len = plan.states() * lanes;
     let Buffers {
         x,
         stages,
         u,
         w,
-        mono,
-        tmp,
+        block,
+        lane,
         kappa,
         np_inputs,
         np_states,
@@ -355,8 +252,10 @@ pub(super) fn step<T: Real>(
     let mut kern = Kernel {
         u: &u[..],
         w: &w[..],
-        mono: &mut mono[..],
-        tmp: &mut tmp[..],
+        scratch: Scratch {
+            block: &mut block[..],
+            lane: &mut lane[..],
+        },
         np_inputs: &mut np_inputs[..],
         np_states: &mut np_states[..],
     };
@@ -369,13 +268,13 @@ pub(super) fn step<T: Real>(
         // Inlined so that the right-hand side is compiled with the dispatching caller's target
         // features (AVX2): as a separate closure it ran in baseline SSE2.
         #[inline(always)]
-        |stage, t, y, out| rhs(plan, lanes, t, k, &kappa[stage], y, inputs, &mut kern, out),
+        |stage, t, y, out| rhs::<T, R>(plan, lanes, t, k, &kappa[stage], y, inputs, &mut kern, out),
     )
 }
 
 /// Steps `1..=steps`, observing recorded ones; `Err(k)` at the first step with a non-finite state.
 #[inline(always)]
-fn integrate(
+fn integrate<R: Runner<f64>>(
     plan: &BatchPlan,
     lanes: usize,
     b: &mut Buffers<f64>,
@@ -386,7 +285,7 @@ fn integrate(
     let steps = plan.grid.steps();
     for k in 0..steps {
         b.kappas(plan, k);
-        if step(plan, lanes, k, b, inputs) {
+        if step::<f64, R>(plan, lanes, k, b, inputs) {
             return Err(k + 1);
         }
         if plan.settings.is_recorded(k + 1, steps) {
@@ -405,7 +304,7 @@ fn integrate_avx2(
     inputs: &[f64],
     observer: &mut impl FnMut(usize, f64, &[f64]),
 ) -> Result<(), usize> {
-    integrate(plan, lanes, b, inputs, observer)
+    integrate::<Avx2Blocks>(plan, lanes, b, inputs, observer)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -417,7 +316,7 @@ fn integrate_avx512(
     inputs: &[f64],
     observer: &mut impl FnMut(usize, f64, &[f64]),
 ) -> Result<(), usize> {
-    integrate(plan, lanes, b, inputs, observer)
+    integrate::<Avx512Blocks>(plan, lanes, b, inputs, observer)
 }
 
 /// [`integrate`] compiled for `isa`, which the CPU must support ([`Isa::detected`] or one of
@@ -432,7 +331,8 @@ pub(super) fn integrate_on(
     observer: &mut impl FnMut(usize, f64, &[f64]),
 ) -> Result<(), usize> {
     match isa {
-        Isa::Portable => integrate(plan, lanes, b, inputs, observer),
+        // Pairs of doubles: what SSE2 holds in a register.
+        Isa::Portable => integrate::<Packs<[f64; 2], 4>>(plan, lanes, b, inputs, observer),
         // SAFETY: `isa` is only ever a path the CPU was detected to support.
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2 => unsafe { integrate_avx2(plan, lanes, b, inputs, observer) },

@@ -96,9 +96,11 @@
 //! Springer 1993, §II.1 (the classical Runge–Kutta method).
 
 mod aligned;
+mod block;
 pub(crate) mod dispatch;
 mod kappa;
 mod kernel;
+mod pack;
 mod plan;
 
 pub use plan::{BatchPlan, FUSE};
@@ -325,6 +327,7 @@ pub fn simulate_one(
 
 #[cfg(test)]
 pub(crate) mod tests {
+    use super::block::Packs;
     use super::kernel::step;
     use super::*;
     use crate::integrate::{Integrator, Real, axpy_check};
@@ -418,10 +421,20 @@ pub(crate) mod tests {
 
     #[test]
     fn every_dispatch_path_and_the_kappa_table_give_the_same_bits() {
+        // Blocks are 8 lanes (portable), 16 (AVX2) and 64 (AVX-512), a batch narrower than a
+        // block runs lane by lane, and the last block of a batch overlaps the one before:
+        // 13 lanes: portable blocks at 0 and 5, the others lane by lane; 45: AVX2 blocks at 0,
+        // 16 and 29; 100: AVX-512 blocks at 0 and 36.
+        for lanes in [13, 45, 100] {
+            dispatch_case(lanes);
+        }
+    }
+
+    fn dispatch_case(lanes: usize) {
         let truck = crate::test_models::truck();
-        let truck_inputs: Vec<f64> = (0..4 * 13)
+        let truck_inputs: Vec<f64> = (0..4 * lanes)
             .map(|i| {
-                let (j, l) = (i / 13, i % 13);
+                let (j, l) = (i / lanes, i % lanes);
                 [20000.0, 150.0, 120.0, 0.0][j] * (1.0 + 0.01 * l as f64) + 2.0 * l as f64
             })
             .collect();
@@ -430,7 +443,7 @@ pub(crate) mod tests {
                 (
                     problem(mixed()),
                     mixed_settings(integrator),
-                    lane_inputs(13),
+                    lane_inputs(lanes),
                 ),
                 (
                     truck.clone(),
@@ -441,18 +454,30 @@ pub(crate) mod tests {
             for (system, settings, inputs) in cases {
                 let plan = BatchPlan::new(&system, settings);
                 assert!(plan.kappa_table.is_tabulated(), "both have timed terms");
-                let reference = trajectory_bits(&plan, Isa::Portable, &inputs, 13);
-                assert_eq!(reference.len(), plan.recorded_len() * plan.states() * 13);
+                let reference = trajectory_bits(&plan, Isa::Portable, &inputs, lanes);
+                assert_eq!(reference.len(), plan.recorded_len() * plan.states() * lanes);
                 for isa in Isa::available() {
-                    let bits = trajectory_bits(&plan, isa, &inputs, 13);
+                    let bits = trajectory_bits(&plan, isa, &inputs, lanes);
                     assert!(bits == reference, "{integrator:?} {isa:?}");
                 }
                 // The time functions evaluated per batch and step, as for a grid too long to
                 // tabulate, give the table's bits.
                 let mut evaluated = plan.clone();
                 evaluated.kappa_table = plan.kappa_table.untabulated();
-                let bits = trajectory_bits(&evaluated, Isa::detected(), &inputs, 13);
+                let bits = trajectory_bits(&evaluated, Isa::detected(), &inputs, lanes);
                 assert!(bits == reference, "{integrator:?} untabulated");
+                // Every lane alone (the one-lane kernel) gives its bits in the batch.
+                for l in [0, lanes / 2, lanes - 1] {
+                    let one: Vec<f64> = (0..plan.inputs()).map(|j| inputs[j * lanes + l]).collect();
+                    let alone = trajectory_bits(&plan, Isa::detected(), &one, 1);
+                    let n = plan.states();
+                    for (r, a) in alone.chunks_exact(n).enumerate() {
+                        for (s, &a) in a.iter().enumerate() {
+                            let b = reference[(r * n + s) * lanes + l];
+                            assert_eq!(a, b, "{integrator:?} lane {l} alone");
+                        }
+                    }
+                }
             }
         }
     }
@@ -513,6 +538,33 @@ pub(crate) mod tests {
                 ..
             })
         ));
+    }
+
+    #[test]
+    fn every_dispatch_path_reports_the_same_divergence() {
+        // 100 lanes (blocks on every path); only lane 70 has a = 1 and blows up.
+        let system = problem(blow_up());
+        let plan = BatchPlan::new(&system, SolverSettings::default());
+        let mut inputs = vec![0.0; 100];
+        inputs[70] = 1.0;
+        let alone = BatchSimulator::new(&plan, 1)
+            .run(&plan, &[1.0], 1, &mut |_, _, _| {})
+            .unwrap_err();
+        let SimulateError::Diverged(Diverged { step, .. }) = alone else {
+            panic!("{alone:?}")
+        };
+        for isa in Isa::available() {
+            let err = BatchSimulator::new(&plan, 100)
+                .on(isa)
+                .run(&plan, &inputs, 100, &mut |_, _, _| {})
+                .unwrap_err();
+            match err {
+                SimulateError::Diverged(d) => {
+                    assert_eq!((d.step, d.run), (step, Run::Lane { lane: 70 }), "{isa:?}")
+                }
+                other => panic!("{isa:?}: {other:?}"),
+            }
+        }
     }
 
     #[test]
@@ -593,9 +645,23 @@ pub(crate) mod tests {
 
     #[test]
     fn flop_count_matches_executed_operations() {
-        for integrator in Integrator::ALL {
-            let plan = BatchPlan::new(&problem(mixed()), mixed_settings(integrator));
-            let lanes = 5;
+        // The mixed system (a non-polynomial term: the stepper of `integrate`), and without
+        // it under Euler (the fused step).
+        let mut polynomial = mixed();
+        for rate in &mut polynomial.rates {
+            rate.nonpolynomial.clear();
+        }
+        let mut cases: Vec<_> = Integrator::ALL
+            .into_iter()
+            .map(|i| (problem(mixed()), mixed_settings(i)))
+            .collect();
+        cases.push((problem(polynomial), mixed_settings(Integrator::Euler)));
+        // 3 lanes: narrower than a block of 4, lane by lane; 8: two blocks. (Where a batch is
+        // not a multiple of the block, the last block overlaps the one before and computes
+        // some lanes twice, which the count per lane leaves out.)
+        for ((system, settings), lanes) in cases.into_iter().flat_map(|c| [(c.clone(), 3), (c, 8)])
+        {
+            let plan = BatchPlan::new(&system, settings);
             let inputs = lane_inputs(lanes);
             let mut counted = Buffers::<Counted>::new(&plan, lanes);
             let mut plain = Buffers::<f64>::new(&plan, lanes);
@@ -605,10 +671,10 @@ pub(crate) mod tests {
                 counted.kappas(&plan, k);
                 plain.kappas(&plan, k);
                 OPS.with(|c| c.set(0));
-                step(&plan, lanes, k, &mut counted, &inputs);
+                step::<_, Packs<[Counted; 2], 2>>(&plan, lanes, k, &mut counted, &inputs);
                 let executed = OPS.with(Cell::get);
                 assert_eq!(executed, lanes as u64 * plan.flops_per_sample_step());
-                step(&plan, lanes, k, &mut plain, &inputs);
+                step::<_, Packs<[f64; 2], 2>>(&plan, lanes, k, &mut plain, &inputs);
                 for (c, v) in counted.x.iter().zip(plain.x.iter()) {
                     assert_eq!(c.0.to_bits(), v.to_bits());
                 }
@@ -643,7 +709,11 @@ pub(crate) mod tests {
             plan.passes(),
             plan.flops_per_sample_step()
         );
-        for lanes in [32, 64, 96, 120, 128, 136, 256, 512] {
+        let all = [32, 64, 96, 120, 128, 136, 256, 384, 512];
+        let only: Option<usize> = std::env::var("GPCSIM_KERNEL_LANES")
+            .ok()
+            .and_then(|v| v.parse().ok());
+        for lanes in all.into_iter().filter(|&l| only.is_none_or(|o| o == l)) {
             let mut sim = BatchSimulator::new(&plan, lanes);
             let inputs: Vec<f64> = (0..4 * lanes).map(|i| 1.0 + 1e-3 * i as f64).collect();
             let reps = (20_000 / lanes).max(1);

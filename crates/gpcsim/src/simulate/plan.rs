@@ -1,5 +1,6 @@
 //! Compiling a system into passes over the lanes (see the [module docs](super)).
 
+use super::block::{Bounds, Instr, lower};
 use super::kappa::KappaTable;
 use crate::integrate::SolverSettings;
 use crate::system::grouping::GroupedTerms;
@@ -124,6 +125,10 @@ pub struct BatchPlan {
     pub(super) used_time_functions: Vec<usize>,
     /// The polynomial part of the right-hand side, pass by pass.
     pub(super) program: Vec<Op>,
+    /// The same passes as one instruction list for a block of lanes (`simulate/block.rs`).
+    pub(super) code: Vec<Instr>,
+    /// The rows `code` indexes (checked to hold every index of `code`).
+    pub(super) bounds: Bounds,
     /// `(equation, term)`.
     pub(super) nonpolynomial: Vec<(usize, NonPolynomialTerm)>,
     /// The timed κ of every step and stage.
@@ -333,6 +338,13 @@ impl BatchPlan {
             }
         }
 
+        let bounds = Bounds {
+            states: system.states.len(),
+            mono_rows: ordered.len() + 1,
+            input_monomials: grouped.input_monomials.len(),
+            weights: weights.len(),
+            kappas: kappa_const.len(),
+        };
         let mut plan = Self {
             state_names: system.states.iter().map(|s| s.name.clone()).collect(),
             inputs: system.inputs.len(),
@@ -346,11 +358,17 @@ impl BatchPlan {
             kappa_timed,
             weights,
             used_time_functions: (0..used.len()).filter(|&m| used[m]).collect(),
+            code: lower(&program),
+            bounds,
             program,
             nonpolynomial,
             kappa_table: KappaTable::default(),
         };
         plan.kappa_table = KappaTable::new(&plan);
+        assert!(
+            plan.bounds.admits(&plan.code),
+            "the compiled right-hand side indexes only its own rows"
+        );
         plan
     }
 
@@ -391,19 +409,28 @@ impl BatchPlan {
         self.program.len()
     }
 
-    /// Bytes of lane buffers one lane of a batch uses (states, stage buffers, monomials,
-    /// input monomials, weights, scratch and its inputs): what a batch of L lanes keeps hot.
+    /// Bytes of lane buffers one lane of a batch uses (states, the next states of a fused
+    /// Euler step or the stage buffers, input monomials, weights and its inputs): what a batch
+    /// of L lanes keeps hot. (The state monomials live in a per-block scratch.)
     pub fn bytes_per_lane(&self) -> usize {
         let stages = self.settings.integrator.stages();
-        let stage_rows = stages * self.states() + if stages > 1 { 2 * self.states() } else { 0 };
+        let stage_rows = if self.fuses_euler() {
+            self.states()
+        } else {
+            stages * self.states() + if stages > 1 { 2 * self.states() } else { 0 }
+        };
         let rows = self.states()
             + stage_rows
             + self.input_monomials.len()
             + self.weights.len()
-            + self.monomials
-            + 2
             + self.inputs;
         rows * std::mem::size_of::<f64>()
+    }
+
+    /// Whether a step is one fused pass: a one-stage method (forward Euler) and a purely
+    /// polynomial right-hand side, so each rate goes from the registers into the next state.
+    pub(super) fn fuses_euler(&self) -> bool {
+        self.settings.integrator.stages() == 1 && self.nonpolynomial.is_empty()
     }
 
     pub(super) fn shape(&self) -> Shape {
