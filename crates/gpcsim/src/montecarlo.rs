@@ -71,9 +71,12 @@ use std::time::Instant;
 /// Chunks processed (in parallel) per wave; fixed so that results do not depend on threads.
 pub const WAVE: usize = 64;
 
-/// Lane-buffer bytes one batch of side-by-side chunks may use. Measured on the truck (184
-/// bytes per lane) on a 48 KiB L1: 256 lanes (47 KB) ran 11 % faster per sample-step than 128
-/// (the per-step costs of the passes amortised over twice the lanes), 512 (94 KB) 18 % slower.
+/// Lane-buffer bytes one batch of side-by-side chunks may use. Measured on the truck with the
+/// pass-by-pass kernel (184 bytes per lane) on a 48 KiB L1: 256 lanes (47 KB) ran 11 % faster
+/// per sample-step than 128 (the per-step costs of the passes amortised over twice the lanes),
+/// 512 (94 KB) 18 % slower. The block kernel has no per-pass cost and 136 bytes per lane (the
+/// monomials live in a per-block scratch): 128 to 512 lanes all ran within 3 % (2.57–2.65 ns
+/// CPU per sample-step); the truck gets three chunks (384 lanes, 52 KB).
 const BATCH_BYTES: usize = 64 << 10;
 
 /// Most chunks one batch simulates side by side.
@@ -318,6 +321,8 @@ fn sums_avx2<const R: usize>(rows: [&[f64]; R], c: Option<[f64; R]>) -> [f64; R]
         let a = &acc[r];
         // Lane i of t: (a_i + a_{i+4}) + (a_{i+8} + a_{i+12}).
         let t = _mm256_add_pd(_mm256_add_pd(a[0], a[1]), _mm256_add_pd(a[2], a[3]));
+        // A `match`, not `Option::map`: its closure would be another out-of-line call.
+        #[allow(clippy::manual_map)]
         let centre = match c {
             None => None,
             Some(c) => Some(c[r]),
@@ -375,6 +380,8 @@ fn sums_avx512<const R: usize>(rows: [&[f64]; R], c: Option<[f64; R]>) -> [f64; 
         // a_i + a_{i+4} (lo) and a_{i+8} + a_{i+12} (hi), for i < 4.
         let p = _mm256_add_pd(_mm512_castpd512_pd256(lo), _mm512_extractf64x4_pd::<1>(lo));
         let q = _mm256_add_pd(_mm512_castpd512_pd256(hi), _mm512_extractf64x4_pd::<1>(hi));
+        // A `match`, not `Option::map`: its closure would be another out-of-line call.
+        #[allow(clippy::manual_map)]
         let centre = match c {
             None => None,
             Some(c) => Some(c[r]),

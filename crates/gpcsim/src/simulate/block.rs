@@ -61,10 +61,10 @@ pub(super) fn lower(program: &[Op]) -> Vec<Instr> {
     let mut open: Option<usize> = None;
     // Stores the previous equation's rate before the first instruction of `e` writes `acc`.
     let mut begin = |e: usize, code: &mut Vec<Instr>| {
-        if open != Some(e) {
-            if let Some(done) = open.replace(e) {
-                code.push(Instr::Store { equation: done });
-            }
+        if open != Some(e)
+            && let Some(done) = open.replace(e)
+        {
+            code.push(Instr::Store { equation: done });
         }
     };
     for op in program {

@@ -34,18 +34,30 @@
 //! * non-polynomial terms h are evaluated lane by lane through
 //!   [`NonPolynomialTerm::eval`](crate::system::NonPolynomialTerm::eval).
 //!
-//! The sums are compiled into *passes*, each one loop over the lanes that fuses up to
-//! [`FUSE`] terms (`r[l] = r[l] + κ₀S₀[l] + κ₁S₁[l] + …`, `r[l] + W₀[l]S₀[l] + …`, or
-//! `r[l] + U₀[l](κ₀S₀[l]) + …`), and up to [`FUSE`] independent monomials, so a rate costs a few
-//! loads and one store per lane rather than one round trip through memory per term. Fusing keeps
-//! the order of the operations, hence the rounding, of the plain term-by-term sum.
+//! The sums are compiled into *passes* over the lanes that fuse up to [`FUSE`] terms
+//! (`r[l] = r[l] + κ₀S₀[l] + κ₁S₁[l] + …`, `r[l] + W₀[l]S₀[l] + …`, or
+//! `r[l] + U₀[l](κ₀S₀[l]) + …`), and up to [`FUSE`] independent monomials. Fusing keeps the
+//! order of the operations, hence the rounding, of the plain term-by-term sum.
+//!
+//! ## Blocks of lanes
+//! The passes are lowered once per plan into one instruction list (`simulate/block.rs`) that
+//! the kernel runs on a *block* of lanes at a time (64 with AVX-512, 16 with AVX2, 8 portable:
+//! a few registers), with each equation's partial sum held in registers from its first term to
+//! its store; only the block's state monomials go through a small scratch buffer that stays in
+//! L1. Each instruction is its pass's operation on one term, in the pass's order, so a lane
+//! sees exactly the operations of the passes. The last block of a batch ends at its last lane
+//! (overlapping the one before, whose lanes it recomputes to the same values); a batch
+//! narrower than a block runs lane by lane. For forward Euler with a purely polynomial
+//! right-hand side the step is one pass: each rate goes from the registers into
+//! `x_next = x + Δt·rate` (the same `x + h·k₁` as the stepper), which is flagged for finiteness
+//! there and becomes the state; no rate row is stored or reloaded.
 //!
 //! ## Integration
 //! Every lane is advanced by the one explicit Runge–Kutta stepper of [`crate::integrate`], with
-//! the method of the [`SolverSettings`] the plan was compiled for; time functions see the index
-//! `k` of the step being taken at every stage. A batch stops with [`SimulateError::Diverged`] as
-//! soon as any state of any lane is NaN or infinite (checked after every step, while the new
-//! values are in registers).
+//! the method of the [`SolverSettings`] the plan was compiled for (forward Euler by the fused
+//! pass above, the same operations); time functions see the index `k` of the step being taken
+//! at every stage. A batch stops with [`SimulateError::Diverged`] as soon as any state of any
+//! lane is NaN or infinite (checked after every step, while the new values are in registers).
 //!
 //! ## FLOP count
 //! [`BatchPlan::flops_per_sample_step`] counts by construction the floating-point adds and
@@ -56,11 +68,12 @@
 //!
 //! ## Reproducibility
 //! Lanes are independent and every lane sees the same IEEE operations in the same order,
-//! whatever the batch size, lane position or instruction set (an AVX-512 or AVX2 build of the
-//! kernel is picked at run time where available, `simulate/dispatch.rs`; Rust never
-//! contracts `a*b + c` into an FMA), so a sample's trajectory is bit-identical however the
-//! samples are batched and on whichever path (a test runs every path the CPU has and compares
-//! the bits).
+//! whatever the batch size, lane position, block width or instruction set (an AVX-512 or AVX2
+//! build of the kernel is picked at run time where available, `simulate/dispatch.rs`; Rust
+//! never contracts `a*b + c` into an FMA and no path uses FMA instructions), so a sample's
+//! trajectory is bit-identical however the samples are batched and on whichever path (a test
+//! runs every path the CPU has, on batches of whole blocks, an overlapping last block and
+//! lanes alone, and compares the bits).
 //!
 //! ```
 //! use gpcsim::integrate::SolverSettings;
