@@ -389,6 +389,20 @@ impl TensorBuilder<'_> {
         if scratch.rest_min[dims] > cap_k || scratch.rest_min_l[dims] > cap_l {
             return;
         }
+        // The memo slot of the pair (dimension 1's list, dimension 0's list) among all lists.
+        let lists_total: usize = lists.iter().map(Vec::len).sum();
+        let list_id = |d: usize| {
+            let t = self.table_of[d];
+            lists[..t].iter().map(Vec::len).sum::<usize>() + scratch.prefix[d]
+        };
+        let count_slot = if dims >= 2 {
+            list_id(1) * lists_total + list_id(0)
+        } else {
+            0
+        };
+        if scratch.counts.len() < lists_total * lists_total {
+            scratch.counts.resize(lists_total * lists_total, None);
+        }
         let RowScratch {
             prefix,
             rest_min,
@@ -396,6 +410,7 @@ impl TensorBuilder<'_> {
             k,
             l,
             idx,
+            counts,
             ..
         } = scratch;
         let mut walk = PairWalk {
@@ -412,6 +427,8 @@ impl TensorBuilder<'_> {
             ranking_l: self.slots[order - 1].ranking(),
             k,
             l,
+            counts,
+            count_slot,
         };
         if order == 4 {
             // The entry's indices in a local array, not written into `idx` and read back (a
@@ -527,6 +544,9 @@ struct PairWalk<'t> {
     ranking_l: Option<(&'t [Vec<usize>], &'t [usize])>,
     k: &'t mut [u16],
     l: &'t mut [u16],
+    /// Counting walks: the memo of [`PairWalk::level1_count`], and this walk's index into it.
+    counts: &'t mut Vec<Option<Box<[u32]>>>,
+    count_slot: usize,
 }
 
 fn rank_share(
@@ -619,7 +639,7 @@ impl PairWalk<'_> {
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn level1<E: PairEmit>(
-        &self,
+        &mut self,
         ranked: &Ranked<'_>,
         list: &PairList,
         suffix: (usize, usize),
@@ -628,6 +648,11 @@ impl PairWalk<'_> {
         (room_k, room_l): (usize, usize),
         emit: &mut E,
     ) {
+        if E::COUNT_ONLY {
+            let n = self.level1_count(list, (self.cap_k - suffix.0, self.cap_l - suffix.1));
+            emit.count(n);
+            return;
+        }
         let dims = self.k.len();
         let deepest = &self.lists[self.table_of[0]][self.prefix[0]];
         for &(kd, ld, v) in &list.entries {
@@ -650,6 +675,39 @@ impl PairWalk<'_> {
             };
             leaf.emit(deepest, suffix, partial * v, rank, emit);
         }
+    }
+
+    /// The entries of dimensions 1 and 0 with `k₁ + k₀ <= a` and `l₁ + l₀ <= b`, from a memo of
+    /// the pair of lists (for every `a <= cap_k`, `b <= cap_l`, computed on first use):
+    ///
+    /// ```text
+    /// N(a, b) = Σ_{(k₁, l₁) ∈ list₁, k₁ <= a, l₁ <= b} within₀(a − k₁, b − l₁)
+    /// ```
+    ///
+    /// which is what [`PairWalk::level1`] counts: the pairs it skips for the room of
+    /// dimension 0's least degrees have `within₀ = 0`.
+    #[inline(always)]
+    fn level1_count(&mut self, list: &PairList, (a, b): (usize, usize)) -> usize {
+        let (cap_k, cap_l) = (self.cap_k, self.cap_l);
+        let deepest = &self.lists[self.table_of[0]][self.prefix[0]];
+        let table = self.counts[self.count_slot].get_or_insert_with(|| {
+            let mut table = vec![0u32; (cap_k + 1) * (cap_l + 1)];
+            for (x, row) in table.chunks_exact_mut(cap_l + 1).enumerate() {
+                for (y, n) in row.iter_mut().enumerate() {
+                    *n = list
+                        .entries
+                        .iter()
+                        .take_while(|&&(k1, _, _)| k1 as usize <= x)
+                        .filter(|&&(_, l1, _)| l1 as usize <= y)
+                        .map(|&(k1, l1, _)| {
+                            deepest.count_within(x - k1 as usize, y - l1 as usize) as u32
+                        })
+                        .sum();
+                }
+            }
+            table.into_boxed_slice()
+        });
+        table[a * (cap_l + 1) + b] as usize
     }
 }
 
@@ -776,6 +834,8 @@ pub(super) struct RowScratch {
     /// [`sort_by_term`]'s bitset over the slot-1 terms and each marked term's support.
     seen: Vec<u64>,
     support_of: Vec<u64>,
+    /// [`PairWalk::level1_count`]'s memo, per pair of pair lists.
+    counts: Vec<Option<Box<[u32]>>>,
 }
 
 impl RowScratch {
@@ -799,6 +859,7 @@ impl RowScratch {
             active: Vec::with_capacity(dims),
             seen: Vec::new(),
             support_of: Vec::new(),
+            counts: Vec::new(),
         }
     }
 }
