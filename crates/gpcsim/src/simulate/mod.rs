@@ -580,22 +580,26 @@ pub(crate) mod tests {
         }
     }
 
+    /// Finite values at the edges of the range (zeros, extremes, subnormals) and the
+    /// non-finite ones: what every finiteness check must tell apart.
+    pub(crate) const EDGE_VALUES: [f64; 12] = [
+        0.0,
+        -0.0,
+        1.0,
+        -3.5e300,
+        f64::MAX,
+        f64::MIN,
+        f64::MIN_POSITIVE,
+        5e-324,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NAN,
+        -f64::NAN,
+    ];
+
     #[test]
     fn the_finiteness_check_flags_exactly_inf_and_nan() {
-        for v in [
-            0.0,
-            -0.0,
-            1.0,
-            -3.5e300,
-            f64::MAX,
-            f64::MIN,
-            f64::MIN_POSITIVE,
-            5e-324,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NAN,
-            -f64::NAN,
-        ] {
+        for v in EDGE_VALUES {
             let mut x = [v, 1.0, 2.0];
             assert_eq!(axpy_check(&mut x, 0.0, &[0.0; 3]), !v.is_finite(), "{v}");
         }

@@ -102,20 +102,7 @@ mod tests {
 
     #[test]
     fn the_flags_catch_exactly_inf_and_nan() {
-        for v in [
-            0.0,
-            -0.0,
-            1.0,
-            -3.5e300,
-            f64::MAX,
-            f64::MIN,
-            f64::MIN_POSITIVE,
-            5e-324,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NAN,
-            -f64::NAN,
-        ] {
+        for v in crate::simulate::tests::EDGE_VALUES {
             let flags = [1.0, v].flag(<[f64; 2]>::no_flags());
             assert_eq!(<[f64; 2]>::any(flags), !v.is_finite(), "{v}");
             let flags = [2.0].flag(flags);

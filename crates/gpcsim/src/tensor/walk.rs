@@ -576,6 +576,19 @@ fn finish_rank(
     }
 }
 
+/// The pairs `(k, l, value)` of a pair list (sorted by k) with `k <= room_k` and `l <= room_l`.
+#[inline(always)]
+fn pairs_within(
+    entries: &[(u16, u16, f64)],
+    (room_k, room_l): (usize, usize),
+) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+    entries
+        .iter()
+        .map(|&(k, l, v)| (k as usize, l as usize, v))
+        .take_while(move |&(k, _, _)| k <= room_k)
+        .filter(move |&(_, l, _)| l <= room_l)
+}
+
 /// The rank share of dimension 0 of a total-degree basis ([`rank_share`] with `d = 0`).
 #[inline(always)]
 fn share_ranked(compositions: &[Vec<usize>], dims: usize, suffix: usize) -> usize {
@@ -655,14 +668,7 @@ impl PairWalk<'_> {
         }
         let dims = self.k.len();
         let deepest = &self.lists[self.table_of[0]][self.prefix[0]];
-        for &(kd, ld, v) in &list.entries {
-            let (kd, ld) = (kd as usize, ld as usize);
-            if kd > room_k {
-                break; // entries are sorted by k
-            }
-            if ld > room_l {
-                continue;
-            }
+        for (kd, ld, v) in pairs_within(&list.entries, (room_k, room_l)) {
             let suffix = (suffix.0 + kd, suffix.1 + ld);
             let rank = (
                 rank.0 + share_ranked(ranked.compositions.0, dims, suffix.0),
@@ -766,14 +772,7 @@ impl PairWalk<'_> {
                 // Dimensions 2, 1 and the deepest level in loops (no call per node): most of a
                 // row's nodes are here.
                 let below = &lists[self.table_of[1]][self.prefix[1]];
-                for &(kd, ld, v) in entries {
-                    let (kd, ld) = (kd as usize, ld as usize);
-                    if kd > room_k {
-                        break; // entries are sorted by k
-                    }
-                    if ld > room_l {
-                        continue;
-                    }
+                for (kd, ld, v) in pairs_within(entries, (room_k, room_l)) {
                     let suffix = (suffix.0 + kd, suffix.1 + ld);
                     let rank = (
                         rank.0 + rank_share(self.ranking_k, 1, dims, suffix.0),
