@@ -1039,8 +1039,8 @@ mod tests {
         assert!(map.map(&[40.0])[0] <= 4.0 && map.map(&[-40.0])[0] >= 2.0);
     }
 
-    #[test]
-    fn spearman_converts_to_the_normal_copula() {
+    /// A uniform and a gamma input with Spearman correlation 0.5 (Nataf over a normal copula).
+    fn uniform_gamma_spearman() -> InputMap {
         let inputs = [
             input("u", Uniform::new(0.0, 1.0).unwrap().into()),
             input("g", Gamma::new(2.0, 1.0).unwrap().into()),
@@ -1050,7 +1050,12 @@ mod tests {
             vec![vec![1.0, 0.5], vec![0.5, 1.0]],
             CorrelationKind::Spearman,
         );
-        let map = InputMap::new(&inputs, &[], Some(&c)).unwrap();
+        InputMap::new(&inputs, &[], Some(&c)).unwrap()
+    }
+
+    #[test]
+    fn spearman_converts_to_the_normal_copula() {
+        let map = uniform_gamma_spearman();
         let (_, l) = map.cholesky().unwrap();
         // 2 sin(π/12) = (√6 − √2)/2
         let r = (6f64.sqrt() - 2f64.sqrt()) / 2.0;
@@ -1210,16 +1215,7 @@ mod tests {
 
     #[test]
     fn the_inverse_refuses_points_outside_the_support() {
-        let inputs = [
-            input("u", Uniform::new(0.0, 1.0).unwrap().into()),
-            input("g", Gamma::new(2.0, 1.0).unwrap().into()),
-        ];
-        let c = Correlation::new(
-            vec!["u".into(), "g".into()],
-            vec![vec![1.0, 0.5], vec![0.5, 1.0]],
-            CorrelationKind::Spearman,
-        );
-        let map = InputMap::new(&inputs, &[], Some(&c)).unwrap();
+        let map = uniform_gamma_spearman();
         let e = map.inverse(&[0.5, -0.1]).unwrap_err();
         assert_eq!(
             e.to_string(),

@@ -46,22 +46,8 @@ impl Journal {
     /// Opens (or creates) the journal at `path` for the design `points` (N × `inputs.len()`),
     /// reading the rows an earlier run completed.
     pub fn open(path: &Path, inputs: &[String], points: &[f64]) -> anyhow::Result<Journal> {
-        let d = inputs.len();
-        let n = points.len() / d.max(1);
-        let mut journal = Journal {
-            path: path.to_path_buf(),
-            file: OpenOptions::new()
-                .read(true)
-                .append(true)
-                .create(true)
-                .open(path)
-                .with_context(|| format!("opening {}", path.display()))?,
-            inputs: inputs.to_vec(),
-            outputs: None,
-            done: vec![None; n],
-            waiting: std::collections::BTreeMap::new(),
-            growing: false,
-        };
+        let n = points.len() / inputs.len().max(1);
+        let mut journal = Self::create(path, inputs, n, false)?;
         journal.load(points)?;
         Ok(journal)
     }
@@ -70,7 +56,19 @@ impl Journal {
     /// grid): rows read back are checked against the design's points once
     /// [`Journal::extend`] has given them.
     pub fn open_growing(path: &Path, inputs: &[String]) -> anyhow::Result<Journal> {
-        let mut journal = Journal {
+        let mut journal = Self::create(path, inputs, 0, true)?;
+        journal.load(&[])?;
+        Ok(journal)
+    }
+
+    /// The journal file opened for reading and appending, with `rows` design rows not done.
+    fn create(
+        path: &Path,
+        inputs: &[String],
+        rows: usize,
+        growing: bool,
+    ) -> anyhow::Result<Journal> {
+        Ok(Journal {
             path: path.to_path_buf(),
             file: OpenOptions::new()
                 .read(true)
@@ -80,12 +78,10 @@ impl Journal {
                 .with_context(|| format!("opening {}", path.display()))?,
             inputs: inputs.to_vec(),
             outputs: None,
-            done: Vec::new(),
+            done: vec![None; rows],
             waiting: std::collections::BTreeMap::new(),
-            growing: true,
-        };
-        journal.load(&[])?;
-        Ok(journal)
+            growing,
+        })
     }
 
     /// The design now has `points` (all of them, N × d, the earlier ones unchanged): rows

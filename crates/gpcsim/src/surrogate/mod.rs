@@ -398,6 +398,17 @@ pub fn physical_support(d: &Distribution) -> (f64, f64) {
     d.support()
 }
 
+/// One named input per PCE dimension, the names non-empty and distinct.
+pub(crate) fn check_inputs(inputs: &[NamedInput], dims: usize) -> Result<(), SurrogateError> {
+    if inputs.len() != dims {
+        return Err(SurrogateError::InputCount {
+            inputs: inputs.len(),
+            dims,
+        });
+    }
+    check_names("input", inputs.iter().map(|i| &i.name))
+}
+
 pub(crate) fn check_names<'a>(
     what: &'static str,
     names: impl IntoIterator<Item = &'a String>,
@@ -633,14 +644,7 @@ impl Surrogate {
         errors: ErrorMeasures,
         evaluations: usize,
     ) -> Result<Self, SurrogateError> {
-        let dims = pce.basis().dims();
-        if inputs.len() != dims {
-            return Err(SurrogateError::InputCount {
-                inputs: inputs.len(),
-                dims,
-            });
-        }
-        check_names("input", inputs.iter().map(|i| &i.name))?;
+        check_inputs(&inputs, pce.basis().dims())?;
         Self::with_input_map(
             independent_map(&inputs),
             outputs,

@@ -48,7 +48,7 @@ use super::json::{self, CorrelationDoc, InputDoc};
 use super::stats::{Probability, Quantile, StatsRequest, check_request};
 use super::{
     NamedInput, Surrogate, SurrogateError, SurrogateSource, basis_matrix, check_families,
-    check_names, draw_germ, independent_map, map_inputs, quantile,
+    check_inputs, check_names, draw_germ, independent_map, map_inputs, quantile,
 };
 use crate::input_map::InputMap;
 use crate::pce::PceTrajectory;
@@ -168,14 +168,7 @@ impl TrajectorySurrogate {
         error_estimate: Option<Vec<f64>>,
         evaluations: usize,
     ) -> Result<Self, SurrogateError> {
-        let dims = trajectory.basis.dims();
-        if inputs.len() != dims {
-            return Err(SurrogateError::InputCount {
-                inputs: inputs.len(),
-                dims,
-            });
-        }
-        check_names("input", inputs.iter().map(|i| &i.name))?;
+        check_inputs(&inputs, trajectory.basis.dims())?;
         Self::with_input_map(
             independent_map(&inputs),
             states,

@@ -84,6 +84,21 @@ impl<'a> TensorBuilder<'a> {
     /// 2³¹, about a second on two cores.
     pub const MAX_TABLE_WORK: f64 = (1u64 << 31) as f64;
 
+    /// [`TensorError::OrderTooLow`] below 2 slots, [`TensorError::OrderTooHigh`] above
+    /// [`TensorBuilder::MAX_ORDER`].
+    fn check_order(order: usize) -> Result<(), TensorError> {
+        if order < 2 {
+            return Err(TensorError::OrderTooLow { order });
+        }
+        if order > Self::MAX_ORDER {
+            return Err(TensorError::OrderTooHigh {
+                order,
+                max: Self::MAX_ORDER,
+            });
+        }
+        Ok(())
+    }
+
     /// Checks, before anything is computed, that the 1-D factor tables of a tensor whose slots
     /// have largest degrees `degrees` over `distinct_families` families fit
     /// [`TensorBuilder::MAX_TABLE_ENTRIES`] and [`TensorBuilder::MAX_TABLE_WORK`].
@@ -104,15 +119,7 @@ impl<'a> TensorBuilder<'a> {
     /// ```
     pub fn check_tables(degrees: &[usize], distinct_families: usize) -> Result<(), TensorError> {
         let order = degrees.len();
-        if order < 2 {
-            return Err(TensorError::OrderTooLow { order });
-        }
-        if order > Self::MAX_ORDER {
-            return Err(TensorError::OrderTooHigh {
-                order,
-                max: Self::MAX_ORDER,
-            });
-        }
+        Self::check_order(order)?;
         let entries = degrees.iter().fold(Count::new(1), |acc, &p| {
             acc.times(Count::new(p as u128 + 1))
         });
@@ -167,15 +174,7 @@ impl<'a> TensorBuilder<'a> {
     /// * [`TensorError::Quadrature`] if a one-dimensional Gauss rule fails.
     pub fn new(families: &[Family], slots: &[&'a Basis]) -> Result<Self, TensorError> {
         let order = slots.len();
-        if order < 2 {
-            return Err(TensorError::OrderTooLow { order });
-        }
-        if order > Self::MAX_ORDER {
-            return Err(TensorError::OrderTooHigh {
-                order,
-                max: Self::MAX_ORDER,
-            });
-        }
+        Self::check_order(order)?;
         let dims = slots[0].dims();
         if families.len() != dims {
             return Err(TensorError::FamilyCount {

@@ -36,10 +36,6 @@ impl Sink for Count {
     fn count(&mut self, n: usize) {
         self.0 += n;
     }
-    #[inline(always)]
-    fn entries3(&mut self, n: usize, _: impl FnMut(usize) -> ([u32; 3], f64)) {
-        self.0 += n;
-    }
 }
 
 /// The place of one segment in the allocation: three indices and a value per entry.

@@ -39,19 +39,7 @@ impl TensorBuilder<'_> {
         scratch: &mut RowScratch,
         f: &mut impl Sink,
     ) {
-        let dims = scratch.dims;
-        let alpha = self.slots[0].multi_index(i);
-        let beta = self.slots[1].multi_index(j);
-        for d in 0..dims {
-            let (a, b) = (alpha[d] as usize, beta[d] as usize);
-            scratch.sums[d] = a;
-            scratch.maxs[d] = a;
-            scratch.flats[d] = a * self.strides[0];
-            scratch.sums[dims + d] = a + b;
-            scratch.maxs[dims + d] = a.max(b);
-            scratch.flats[dims + d] = a * self.strides[0] + b * self.strides[1];
-        }
-        scratch.idx[0] = j as u32;
+        self.load_prefix(&[i, j], scratch);
         self.visit_pair(scratch, f);
     }
 
@@ -73,21 +61,7 @@ impl TensorBuilder<'_> {
         }
         let basis = self.slots[1];
         let cap = self.max_degree[2];
-        let mut near = std::mem::take(&mut scratch.near);
-        near.clear();
-        near_terms(
-            &scratch.sums[..dims],
-            basis,
-            cap,
-            &mut near,
-            &mut scratch.a_prefix,
-        );
-        sort_by_term(
-            &mut near,
-            basis.len(),
-            &mut scratch.seen,
-            &mut scratch.support_of,
-        );
+        let near = scratch.near_in_order(basis, cap);
         let (s0, s1) = (self.strides[0], self.strides[1]);
         let mut row_mask = 0u64;
         for d in 0..dims.min(64) {
@@ -164,6 +138,13 @@ impl TensorBuilder<'_> {
         scratch: &mut RowScratch,
         f: &mut impl Sink,
     ) {
+        self.load_prefix(prefix, scratch);
+        self.visit_last(scratch, f);
+    }
+
+    /// Sets the scratch levels of slots `0..prefix.len()` (running sums, maxima, flat table
+    /// offsets, indices) to the terms `prefix`, as the walks from row to last slot do.
+    fn load_prefix(&self, prefix: &[usize], scratch: &mut RowScratch) {
         let dims = scratch.dims;
         for (slot, &j) in prefix.iter().enumerate() {
             let alpha = self.slots[slot].multi_index(j);
@@ -188,7 +169,6 @@ impl TensorBuilder<'_> {
                 scratch.idx[slot - 1] = j as u32;
             }
         }
-        self.visit_last(scratch, f);
     }
 
     fn visit_middle(&self, slot: usize, scratch: &mut RowScratch, f: &mut impl Sink) {
@@ -209,21 +189,7 @@ impl TensorBuilder<'_> {
             // Order 3 over a total-degree basis: the terms j whose triangle the last slot can
             // close (Σ_d |a_d − b_d| ≤ cap) are exactly those the loop below keeps; find them
             // directly instead of testing all of them.
-            let mut near = std::mem::take(&mut scratch.near);
-            near.clear();
-            near_terms(
-                &scratch.sums[..dims],
-                basis,
-                cap,
-                &mut near,
-                &mut scratch.a_prefix,
-            );
-            sort_by_term(
-                &mut near,
-                basis.len(),
-                &mut scratch.seen,
-                &mut scratch.support_of,
-            );
+            let near = scratch.near_in_order(basis, cap);
             for &(j, _) in &near {
                 let alpha = basis.multi_index(j as usize);
                 for (d, &a) in alpha.iter().enumerate().take(dims) {
@@ -432,8 +398,7 @@ impl TensorBuilder<'_> {
         };
         if order == 4 {
             // The entry's indices in a local array, not written into `idx` and read back (a
-            // wide read of just-written narrow stores cannot be forwarded and stalls), and the
-            // deepest level's runs handed to the sink whole.
+            // wide read of just-written narrow stores cannot be forwarded and stalls).
             let mut emit = Order4 { j: idx[0], sink: f };
             walk.visit(dims, (0, 0), 1.0, (0, 0), &mut emit);
             return;
@@ -446,8 +411,8 @@ impl TensorBuilder<'_> {
     }
 }
 
-/// Where a row's entries go: `entry(others, value)` one at a time, or (order 4) runs of
-/// entries at once, which a sink writing into vectors stores without a capacity check each.
+/// Where a row's entries go: `entry(others, value)` one at a time, or, for a sink that only
+/// counts them, `count(n)` for entries the walk does not enumerate.
 pub(super) trait Sink {
     /// Whether the sink only counts entries (then [`Sink::count`] may replace their calls).
     const COUNT_ONLY: bool = false;
@@ -456,18 +421,7 @@ pub(super) trait Sink {
     /// `n` entries not enumerated one by one (only called where [`Sink::COUNT_ONLY`]).
     #[inline(always)]
     fn count(&mut self, n: usize) {
-        debug_assert!(
-            Self::COUNT_ONLY && n == 0,
-            "entries skipped by a sink that stores them"
-        );
-    }
-    /// `n` consecutive entries of a fourth-order tensor, the e-th `at(e)`.
-    #[inline(always)]
-    fn entries3(&mut self, n: usize, mut at: impl FnMut(usize) -> ([u32; 3], f64)) {
-        for e in 0..n {
-            let (others, value) = at(e);
-            self.entry(&others, value);
-        }
+        debug_assert_eq!(n, 0, "entries skipped by a sink that stores them");
     }
 }
 
@@ -478,21 +432,13 @@ impl<F: FnMut(&[u32], f64)> Sink for F {
     }
 }
 
-/// What a [`PairWalk`] emits: pairs of ranks (k, l) with their value, or runs of pairs of one
-/// k rank.
+/// What a [`PairWalk`] emits: pairs of ranks (k, l) with their value, or (counting) how many.
 trait PairEmit {
     /// As [`Sink::COUNT_ONLY`].
     const COUNT_ONLY: bool = false;
     fn pair(&mut self, rk: usize, rl: usize, value: f64);
     #[inline(always)]
     fn count(&mut self, _n: usize) {}
-    #[inline(always)]
-    fn run(&mut self, rk: usize, n: usize, mut at: impl FnMut(usize) -> (usize, f64)) {
-        for e in 0..n {
-            let (rl, value) = at(e);
-            self.pair(rk, rl, value);
-        }
-    }
 }
 
 impl<F: FnMut(usize, usize, f64)> PairEmit for F {
@@ -517,14 +463,6 @@ impl<S: Sink> PairEmit for Order4<'_, S> {
     #[inline(always)]
     fn pair(&mut self, rk: usize, rl: usize, value: f64) {
         self.sink.entry(&[self.j, rk as u32, rl as u32], value);
-    }
-    #[inline(always)]
-    fn run(&mut self, rk: usize, n: usize, mut at: impl FnMut(usize) -> (usize, f64)) {
-        let j = self.j;
-        self.sink.entries3(n, |e| {
-            let (rl, value) = at(e);
-            ([j, rk as u32, rl as u32], value)
-        });
     }
 }
 
@@ -632,11 +570,13 @@ impl Leaf<'_> {
                 .iter()
                 .take_while(|&&(_, ld, _)| ld as usize <= room_l)
                 .count();
-            let start_l = self.start_l;
-            emit.run(rk, n, |e| {
-                let (_, ld, v) = group[e];
-                (start_l[suffix.1 + ld as usize] + rank.1, partial * v)
-            });
+            for &(_, ld, v) in &group[..n] {
+                emit.pair(
+                    rk,
+                    self.start_l[suffix.1 + ld as usize] + rank.1,
+                    partial * v,
+                );
+            }
         }
     }
 }
@@ -838,6 +778,22 @@ pub(super) struct RowScratch {
 }
 
 impl RowScratch {
+    /// The terms of `basis` within reach `cap` of the row's degrees (level 0 of `sums`), in
+    /// basis order ([`near_terms`], [`sort_by_term`]); taken from `near`, to be put back.
+    fn near_in_order(&mut self, basis: &Basis, cap: usize) -> Vec<(u32, u64)> {
+        let mut near = std::mem::take(&mut self.near);
+        near.clear();
+        near_terms(
+            &self.sums[..self.dims],
+            basis,
+            cap,
+            &mut near,
+            &mut self.a_prefix,
+        );
+        sort_by_term(&mut near, basis.len(), &mut self.seen, &mut self.support_of);
+        near
+    }
+
     pub(super) fn new(order: usize, dims: usize) -> Self {
         Self {
             dims,
