@@ -1,24 +1,33 @@
-//! The right-hand side of a block of lanes, evaluated with its partial sums in registers.
+//! The right-hand side of a block of lanes, each instruction decoded once per block and run
+//! over the block's register tiles.
 //!
 //! The passes of `plan.rs` ([`Op`]) describe the right-hand side as loops over all lanes of
 //! a batch, each loading its rows and storing its target. Run that way, every rate and every
 //! scratch row makes a round trip through memory per pass, and each pass pays a loop's start and
-//! end per step. The plan therefore also lowers its passes into one straight instruction list
-//! ([`Instr`]) over an accumulator `acc` and a scratch sum `inner`, which the kernel runs on a
-//! block of `W` lanes at a time (`W` = a few registers: 64 lanes with AVX-512), so that
+//! end per step. The plan therefore also lowers its passes into one instruction list
+//! ([`Instr`], [`Code`]), which the kernel runs on a block of `W` = 64 lanes at a time:
 //!
 //! ```text
-//! Sum    r (=|+=) κ₀S₀ + κ₁S₁ + …       →  Term: acc = κ₀S₀; acc = acc + κ₁S₁; …
+//! Sum    r (=|+=) κ₀S₀ + κ₁S₁ + …       →  Sum: acc (=|+=) κ₀S₀; acc = acc + κ₁S₁; …
 //! Scaled r (=|+=) U₀(κ₀S₀) + …          →  Scaled: acc = acc + U₀(κ₀S₀); …
 //! Weighted r (=|+=) W₀S₀ + …            →  Weighted: acc = acc + W₀S₀; …
-//! Sum tmp; Apply r (=|+=) U·tmp         →  Inner: inner = κ₀S₀; …;  Apply: acc = acc + U·inner
+//! Sum tmp; Apply r (=|+=) U·tmp         →  InnerSum: tmp = κ₀S₀; …;  Apply: acc = acc + U·tmp
 //! (end of equation e)                   →  Store e: rate row e = acc (or, forward Euler,
 //!                                           x_next row e = x + Δt·acc, flagged for finiteness)
 //! ```
 //!
-//! Each instruction is the pass's operation on one term, in the pass's order, so a lane sees
-//! the same IEEE operations as in the passes (the same bits, and the same FLOP count); only
-//! the state monomials of the block go through a small scratch buffer that stays in L1.
+//! A run of terms of one sum is one instruction, its terms a slice of [`Code::terms`]. Every row
+//! a term reads is a row of the block's scratch (the state monomials, a row of ones, a copy of
+//! the block's states made when the block starts, the inner sum `tmp` and the sum `acc`), so
+//! that its address is its row times `W`. An instruction runs over the block's *tiles* (the
+//! lanes a few registers hold: 16 with AVX2, 64 with AVX-512), keeping a tile's sum in
+//! registers over all terms of its run and storing it into the scratch row `acc` between
+//! instructions: the instruction is decoded once per 64 lanes, not once per register tile
+//! (with AVX2, 16 lanes per decoding spent more time decoding than computing).
+//!
+//! Each instruction is the pass's operation on its terms, in the pass's order, so a lane sees
+//! the same IEEE operations as in the passes (the same bits, and the same FLOP count); the
+//! scratch is a few kilobytes and stays in L1.
 //!
 //! ## Reference
 //! The kernel is a register-blocked interpreter: the blocking of loop nests for the register
@@ -29,52 +38,127 @@ use super::pack::Pack;
 use super::plan::{Op, Row, Target};
 use crate::integrate::Real;
 
-/// One operation of the right-hand side on every lane of a block.
+/// One operation of the right-hand side on every lane of a block. Every row a term reads is
+/// a row of the block's scratch (see [`Code`]), so that its address is one multiply by the
+/// block width from the scratch's start, the same for every block and batch.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum Instr {
-    /// `mono[dst] = a · x[var]`.
-    Mono { dst: usize, a: Row, var: usize },
-    /// `acc (=|+=) κ S`.
-    Term { add: bool, kappa: usize, s: Row },
+    /// `scratch[dst] = scratch[a] · scratch[var]`.
+    Mono { dst: u32, a: u32, var: u32 },
+    /// `acc (=|+=) κ₀S₀; acc = acc + κ₁S₁; …` over `terms[start..end]` (at least one).
+    Sum { add: bool, start: u32, end: u32 },
+    /// `tmp (=|+=) κ₀S₀; tmp = tmp + κ₁S₁; …` over `terms[start..end]` (at least one), with
+    /// `tmp` the scratch row [`Code::tmp_row`].
+    InnerSum { add: bool, start: u32, end: u32 },
     /// `acc (=|+=) W S` (`W` a per-batch weight row).
-    Weighted { add: bool, weight: usize, s: Row },
+    Weighted { add: bool, weight: u32, s: u32 },
     /// `acc (=|+=) U (κ S)`.
     Scaled {
         add: bool,
-        input: usize,
-        kappa: usize,
-        s: Row,
+        input: u32,
+        kappa: u32,
+        s: u32,
     },
-    /// `inner (=|+=) κ S`.
-    Inner { add: bool, kappa: usize, s: Row },
-    /// `acc (=|+=) U · inner`.
-    Apply { add: bool, input: usize },
+    /// `acc (=|+=) U · tmp`.
+    Apply { add: bool, input: u32 },
     /// `acc = 0`.
     Zero,
     /// The polynomial rate of `equation` is `acc`.
-    Store { equation: usize },
+    Store { equation: u32 },
 }
 
-/// The passes of `program` as one instruction list (see the module docs).
-pub(super) fn lower(program: &[Op]) -> Vec<Instr> {
-    let mut code = Vec::new();
+/// A term `κ S` of a run: the index of its κ and its scratch row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct Term {
+    pub(super) kappa: u32,
+    pub(super) row: u32,
+}
+
+/// The lowered right-hand side: its instructions and the terms its sums run over.
+///
+/// A block's scratch holds, in rows of the block's width, the state monomials of the table
+/// (`0..monomials`), a row of ones (`monomials`) and a copy of the block's states
+/// (`monomials + 1 + s`, made when the block starts), so that a term's source is one row
+/// index whatever its kind.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub(super) struct Code {
+    pub(super) instrs: Vec<Instr>,
+    pub(super) terms: Vec<Term>,
+    /// Scratch row of state 0; states follow.
+    pub(super) state_rows: u32,
+    /// States copied into the scratch per block.
+    pub(super) states: u32,
+    /// Scratch row of the inner sum of a multi-term input group (after the states).
+    pub(super) tmp_row: u32,
+    /// Scratch row of the sum of the equation being computed (after `tmp_row`).
+    pub(super) acc_row: u32,
+}
+
+/// The passes of `program` as one instruction list (see the module docs), for a table of
+/// `monomials` state monomials and `states` states.
+pub(super) fn lower(program: &[Op], monomials: usize, states: usize) -> Code {
+    let state_rows = monomials + 1;
+    let row = |r: Row| -> u32 {
+        match r {
+            Row::State(s) => (state_rows + s) as u32,
+            Row::Mono(m) => m as u32,
+        }
+    };
+    let mut code = Code {
+        state_rows: state_rows as u32,
+        states: states as u32,
+        tmp_row: (state_rows + states) as u32,
+        acc_row: (state_rows + states + 1) as u32,
+        ..Code::default()
+    };
     let mut open: Option<usize> = None;
     // Stores the previous equation's rate before the first instruction of `e` writes `acc`.
     let mut begin = |e: usize, code: &mut Vec<Instr>| {
         if open != Some(e)
             && let Some(done) = open.replace(e)
         {
-            code.push(Instr::Store { equation: done });
+            code.push(Instr::Store {
+                equation: done as u32,
+            });
         }
     };
-    for op in program {
+    // A pass adding to the run just before it (the same sum continued) extends that run.
+    let run = |add: bool, terms: &[(usize, Row)], code: &mut Code, inner: bool| {
+        if terms.is_empty() {
+            return;
+        }
+        let start = code.terms.len() as u32;
+        code.terms.extend(terms.iter().map(|&(kappa, s)| Term {
+            kappa: kappa as u32,
+            row: row(s),
+        }));
+        let new_end = code.terms.len() as u32;
+        match code.instrs.last_mut() {
+            Some(Instr::Sum { end, .. }) if add && !inner && *end == start => *end = new_end,
+            Some(Instr::InnerSum { end, .. }) if add && inner && *end == start => *end = new_end,
+            _ => code.instrs.push(if inner {
+                Instr::InnerSum {
+                    add,
+                    start,
+                    end: new_end,
+                }
+            } else {
+                Instr::Sum {
+                    add,
+                    start,
+                    end: new_end,
+                }
+            }),
+        }
+    };
+    for (n, op) in program.iter().enumerate() {
         match op {
             Op::Mono { dst, steps } => {
                 for (i, &(a, var)) in steps.iter().enumerate() {
-                    code.push(Instr::Mono {
-                        dst: dst + i,
-                        a,
-                        var,
+                    code.instrs.push(Instr::Mono {
+                        dst: (dst + i) as u32,
+                        a: row(a),
+                        var: row(Row::State(var)),
                     });
                 }
             }
@@ -83,39 +167,35 @@ pub(super) fn lower(program: &[Op]) -> Vec<Instr> {
                 add,
                 terms,
             } => {
-                begin(*e, &mut code);
-                for (i, &(kappa, s)) in terms.iter().enumerate() {
-                    code.push(Instr::Term {
-                        add: *add || i > 0,
-                        kappa,
-                        s,
-                    });
-                }
+                begin(*e, &mut code.instrs);
+                run(*add, terms, &mut code, false);
             }
             Op::Sum {
                 target: Target::Tmp,
                 add,
                 terms,
             } => {
-                for (i, &(kappa, s)) in terms.iter().enumerate() {
-                    code.push(Instr::Inner {
-                        add: *add || i > 0,
-                        kappa,
-                        s,
-                    });
+                // The previous equation's rate is stored before its successor's inner sum, so
+                // that only `acc` lives from one instruction to the next.
+                if let Some(&Op::Apply { equation, .. }) = program[n..]
+                    .iter()
+                    .find(|op| matches!(op, Op::Apply { .. }))
+                {
+                    begin(equation, &mut code.instrs);
                 }
+                run(*add, terms, &mut code, true);
             }
             Op::Weighted {
                 equation,
                 add,
                 terms,
             } => {
-                begin(*equation, &mut code);
+                begin(*equation, &mut code.instrs);
                 for (i, &(weight, s)) in terms.iter().enumerate() {
-                    code.push(Instr::Weighted {
+                    code.instrs.push(Instr::Weighted {
                         add: *add || i > 0,
-                        weight,
-                        s,
+                        weight: weight as u32,
+                        s: row(s),
                     });
                 }
             }
@@ -124,13 +204,13 @@ pub(super) fn lower(program: &[Op]) -> Vec<Instr> {
                 add,
                 terms,
             } => {
-                begin(*equation, &mut code);
+                begin(*equation, &mut code.instrs);
                 for (i, &(input, kappa, s)) in terms.iter().enumerate() {
-                    code.push(Instr::Scaled {
+                    code.instrs.push(Instr::Scaled {
                         add: *add || i > 0,
-                        input,
-                        kappa,
-                        s,
+                        input: input as u32,
+                        kappa: kappa as u32,
+                        s: row(s),
                     });
                 }
             }
@@ -139,20 +219,22 @@ pub(super) fn lower(program: &[Op]) -> Vec<Instr> {
                 add,
                 input,
             } => {
-                begin(*equation, &mut code);
-                code.push(Instr::Apply {
+                begin(*equation, &mut code.instrs);
+                code.instrs.push(Instr::Apply {
                     add: *add,
-                    input: *input,
+                    input: *input as u32,
                 });
             }
             Op::Zero { equation } => {
-                begin(*equation, &mut code);
-                code.push(Instr::Zero);
+                begin(*equation, &mut code.instrs);
+                code.instrs.push(Instr::Zero);
             }
         }
     }
     if let Some(done) = open {
-        code.push(Instr::Store { equation: done });
+        code.instrs.push(Instr::Store {
+            equation: done as u32,
+        });
     }
     code
 }
@@ -162,8 +244,8 @@ pub(super) fn lower(program: &[Op]) -> Vec<Instr> {
 pub(super) struct Bounds {
     /// States (and rates).
     pub(super) states: usize,
-    /// Monomial rows of a block, the row of ones included.
-    pub(super) mono_rows: usize,
+    /// Scratch rows of a block: the monomials, the row of ones and the states.
+    pub(super) scratch_rows: usize,
     /// Input monomial rows.
     pub(super) input_monomials: usize,
     /// Weight rows.
@@ -174,24 +256,33 @@ pub(super) struct Bounds {
 
 impl Bounds {
     /// Whether every index of `code` is within these bounds.
-    pub(super) fn admits(&self, code: &[Instr]) -> bool {
-        let row = |r: Row| match r {
-            Row::State(s) => s < self.states,
-            Row::Mono(m) => m < self.mono_rows,
+    pub(super) fn admits(&self, code: &Code) -> bool {
+        let row = |r: u32| (r as usize) < self.scratch_rows;
+        let kappa = |k: u32| (k as usize) < self.kappas;
+        let terms = |start: u32, end: u32| {
+            start < end
+                && code
+                    .terms
+                    .get(start as usize..end as usize)
+                    .is_some_and(|t| t.iter().all(|t| kappa(t.kappa) && row(t.row)))
         };
-        code.iter().all(|ins| match *ins {
-            Instr::Mono { dst, a, var } => dst < self.mono_rows && row(a) && var < self.states,
-            Instr::Term { kappa, s, .. } | Instr::Inner { kappa, s, .. } => {
-                kappa < self.kappas && row(s)
-            }
-            Instr::Weighted { weight, s, .. } => weight < self.weights && row(s),
-            Instr::Scaled {
-                input, kappa, s, ..
-            } => input < self.input_monomials && kappa < self.kappas && row(s),
-            Instr::Apply { input, .. } => input < self.input_monomials,
-            Instr::Zero => true,
-            Instr::Store { equation } => equation < self.states,
-        })
+        code.states as usize == self.states
+            && (code.state_rows + code.states) as usize <= self.scratch_rows
+            && row(code.tmp_row)
+            && row(code.acc_row)
+            && code.instrs.iter().all(|ins| match *ins {
+                Instr::Mono { dst, a, var } => row(dst) && row(a) && row(var),
+                Instr::Sum { start, end, .. } | Instr::InnerSum { start, end, .. } => {
+                    terms(start, end)
+                }
+                Instr::Weighted { weight, s, .. } => (weight as usize) < self.weights && row(s),
+                Instr::Scaled {
+                    input, kappa: k, s, ..
+                } => (input as usize) < self.input_monomials && kappa(k) && row(s),
+                Instr::Apply { input, .. } => (input as usize) < self.input_monomials,
+                Instr::Zero => true,
+                Instr::Store { equation } => (equation as usize) < self.states,
+            })
     }
 
     /// Whether the buffers of a block of `width` lanes from `base` hold these bounds.
@@ -200,7 +291,7 @@ impl Bounds {
         rows: &Rows<'_, T>,
         base: usize,
         width: usize,
-        mono: &[T],
+        scratch: &[T],
         sink: &Sink<'_, T>,
     ) -> bool {
         let lanes = rows.lanes;
@@ -214,7 +305,7 @@ impl Bounds {
             && rows.u.len() >= self.input_monomials * lanes
             && rows.w.len() >= self.weights * lanes
             && rows.kappa.len() >= self.kappas
-            && mono.len() >= self.mono_rows * width
+            && scratch.len() >= self.scratch_rows * width
     }
 }
 
@@ -246,7 +337,7 @@ pub(super) trait Runner<T: Real> {
     /// (rows of `WIDTH`, the last one all ones), storing each equation's rate into `sink`;
     /// returns whether an Euler sink received a non-finite value.
     fn run(
-        code: &[Instr],
+        code: &Code,
         rows: &Rows<'_, T>,
         base: usize,
         mono: &mut [T],
@@ -310,28 +401,33 @@ macro_rules! unrolled8 {
 }
 
 /// The body of a block runner, written once for every pack type: `$V` the pack (one register),
-/// `$L` its lanes, `$NV` packs per block and `$each` how to repeat over them, then its
-/// operations (load, store, splat, add, mul, no flags, flag, any) and the runner's arguments.
+/// `$L` its lanes, `$NV` packs per tile (the registers an instruction works in) and `$each` how
+/// to repeat over them, `$NT` tiles per block, then its operations (load, store, splat, add,
+/// mul, no flags, flag, any) and the runner's arguments.
+///
+/// Each instruction runs over the block's tiles one after the other, holding a tile's sum in
+/// registers over all terms of its run; between instructions the sum lives in the scratch row
+/// [`Code::acc_row`]. So one decoding of an instruction serves the whole block, while the
+/// registers hold one tile.
 macro_rules! run_block {
-    ($T:ty, $V:ty, $L:expr, $NV:expr, $each:ident, $load:expr, $store:expr, $splat:expr,
-     $add:expr, $mul:expr, $no_flags:expr, $flag:expr, $any:expr,
+    ($T:ty, $V:ty, $L:expr, $NV:expr, $NT:expr, $each:ident, $load:expr, $store:expr,
+     $splat:expr, $add:expr, $mul:expr, $no_flags:expr, $flag:expr, $any:expr,
      $code:expr, $rows:expr, $base:expr, $mono:expr, $sink:expr) => {{
         let (rows, base, mono, sink) = ($rows, $base, $mono, $sink);
-        let width = $NV * $L;
+        let tile = $NV * $L;
+        let width = $NT * tile;
         let lanes = rows.lanes;
         // What makes the unchecked accesses below sound: every index of `code` is within
         // `rows.bounds` (checked when the plan was built), and the buffers hold that much.
         assert!(rows.bounds.holds(rows, base, width, &*mono, sink));
         let zero = $splat(<$T as Real>::from_f64(0.0));
-        let mut acc = [zero; $NV];
-        let mut inner = [zero; $NV];
         let mut flags = $no_flags;
-        // The block's packs of a row from `at`, and into one.
+        // A tile's packs of a row from `at`, and into one.
         macro_rules! ld {
             ($v:expr, $at:expr) => {{
                 let at = $at;
                 // SAFETY: within the extent checked on entry (`rows.bounds`, see `Bounds`).
-                let s = unsafe { $v.get_unchecked(at..at + width) };
+                let s = unsafe { $v.get_unchecked(at..at + tile) };
                 let mut o = [zero; $NV];
                 $each!($NV, j => {
                     o[j] = $load(&s[j * $L..]);
@@ -343,19 +439,11 @@ macro_rules! run_block {
             ($p:expr, $out:expr, $at:expr) => {{
                 let (p, at) = ($p, $at);
                 // SAFETY: as in `ld`.
-                let s = unsafe { $out.get_unchecked_mut(at..at + width) };
+                let s = unsafe { $out.get_unchecked_mut(at..at + tile) };
                 $each!($NV, j => {
                     $store(p[j], &mut s[j * $L..]);
                 });
             }};
-        }
-        macro_rules! src {
-            ($s:expr) => {
-                match $s {
-                    Row::State(s) => ld!(rows.x, s * lanes + base),
-                    Row::Mono(m) => ld!(mono, m * width),
-                }
-            };
         }
         macro_rules! accumulate {
             ($acc:ident, $add_:expr, |$i:ident| $t:expr) => {
@@ -370,23 +458,62 @@ macro_rules! run_block {
                 }
             };
         }
-        for ins in $code {
+        macro_rules! kappa {
+            ($k:expr) => {
+                // SAFETY: within `rows.bounds` (see `ld`).
+                $splat(<$T as Real>::from_f64(*unsafe { rows.kappa.get_unchecked($k as usize) }))
+            };
+        }
+        let acc_row = $code.acc_row as usize * width;
+        // Tile `$o` of the sum in scratch row `$row`: `(=|+=) κ₀S₀; + κ₁S₁; …`.
+        macro_rules! sum {
+            ($row:expr, $add_:expr, $start:expr, $end:expr) => {{
+                // SAFETY: within `rows.bounds` (see `ld`); runs are never empty.
+                let terms = unsafe { $code.terms.get_unchecked($start as usize..$end as usize) };
+                let (first, rest) = terms.split_first().expect("a run has a term");
+                for o in (0..width).step_by(tile) {
+                    let mut acc = if $add_ { ld!(mono, $row + o) } else { [zero; $NV] };
+                    let (k, s) = (kappa!(first.kappa), ld!(mono, first.row as usize * width + o));
+                    accumulate!(acc, $add_, |j| $mul(k, s[j]));
+                    for t in rest {
+                        let (k, s) = (kappa!(t.kappa), ld!(mono, t.row as usize * width + o));
+                        accumulate!(acc, true, |j| $mul(k, s[j]));
+                    }
+                    st!(acc, mono, $row + o);
+                }
+            }};
+        }
+        // The block's states into their scratch rows.
+        for s in 0..$code.states as usize {
+            for o in (0..width).step_by(tile) {
+                let v = ld!(rows.x, s * lanes + base + o);
+                st!(v, mono, ($code.state_rows as usize + s) * width + o);
+            }
+        }
+        for ins in &$code.instrs {
             match *ins {
                 Instr::Mono { dst, a, var } => {
-                    let (a, v) = (src!(a), ld!(rows.x, var * lanes + base));
-                    let mut m = a;
-                    $each!($NV, j => {
-                        m[j] = $mul(a[j], v[j]);
-                    });
-                    st!(m, mono, dst * width);
+                    for o in (0..width).step_by(tile) {
+                        let (a, v) = (ld!(mono, a as usize * width + o), ld!(mono, var as usize * width + o));
+                        let mut m = a;
+                        $each!($NV, j => {
+                            m[j] = $mul(a[j], v[j]);
+                        });
+                        st!(m, mono, dst as usize * width + o);
+                    }
                 }
-                Instr::Term { add, kappa, s } => {
-                    let (k, s) = ($splat(<$T as Real>::from_f64(*unsafe { rows.kappa.get_unchecked(kappa) })), src!(s));
-                    accumulate!(acc, add, |j| $mul(k, s[j]));
+                Instr::Sum { add, start, end } => sum!(acc_row, add, start, end),
+                Instr::InnerSum { add, start, end } => {
+                    sum!($code.tmp_row as usize * width, add, start, end)
                 }
                 Instr::Weighted { add, weight, s } => {
-                    let (w, s) = (ld!(rows.w, weight * lanes + base), src!(s));
-                    accumulate!(acc, add, |j| $mul(w[j], s[j]));
+                    for o in (0..width).step_by(tile) {
+                        let mut acc = if add { ld!(mono, acc_row + o) } else { [zero; $NV] };
+                        let w = ld!(rows.w, weight as usize * lanes + base + o);
+                        let s = ld!(mono, s as usize * width + o);
+                        accumulate!(acc, add, |j| $mul(w[j], s[j]));
+                        st!(acc, mono, acc_row + o);
+                    }
                 }
                 Instr::Scaled {
                     add,
@@ -394,31 +521,48 @@ macro_rules! run_block {
                     kappa,
                     s,
                 } => {
-                    let u = ld!(rows.u, input * lanes + base);
-                    let (k, s) = ($splat(<$T as Real>::from_f64(*unsafe { rows.kappa.get_unchecked(kappa) })), src!(s));
-                    accumulate!(acc, add, |j| $mul(u[j], $mul(k, s[j])));
-                }
-                Instr::Inner { add, kappa, s } => {
-                    let (k, s) = ($splat(<$T as Real>::from_f64(*unsafe { rows.kappa.get_unchecked(kappa) })), src!(s));
-                    accumulate!(inner, add, |j| $mul(k, s[j]));
+                    let k = kappa!(kappa);
+                    for o in (0..width).step_by(tile) {
+                        let mut acc = if add { ld!(mono, acc_row + o) } else { [zero; $NV] };
+                        let u = ld!(rows.u, input as usize * lanes + base + o);
+                        let s = ld!(mono, s as usize * width + o);
+                        accumulate!(acc, add, |j| $mul(u[j], $mul(k, s[j])));
+                        st!(acc, mono, acc_row + o);
+                    }
                 }
                 Instr::Apply { add, input } => {
-                    let u = ld!(rows.u, input * lanes + base);
-                    accumulate!(acc, add, |j| $mul(u[j], inner[j]));
+                    for o in (0..width).step_by(tile) {
+                        let mut acc = if add { ld!(mono, acc_row + o) } else { [zero; $NV] };
+                        let u = ld!(rows.u, input as usize * lanes + base + o);
+                        let inner = ld!(mono, $code.tmp_row as usize * width + o);
+                        accumulate!(acc, add, |j| $mul(u[j], inner[j]));
+                        st!(acc, mono, acc_row + o);
+                    }
                 }
-                Instr::Zero => acc = [zero; $NV],
+                Instr::Zero => {
+                    for o in (0..width).step_by(tile) {
+                        st!([zero; $NV], mono, acc_row + o);
+                    }
+                }
                 Instr::Store { equation } => {
-                    let at = equation * lanes + base;
+                    let at = equation as usize * lanes + base;
                     match sink {
-                        Sink::Rates(out) => st!(acc, out, at),
+                        Sink::Rates(out) => {
+                            for o in (0..width).step_by(tile) {
+                                st!(ld!(mono, acc_row + o), out, at + o);
+                            }
+                        }
                         Sink::Euler { next, scale } => {
-                            let (x, h) = (ld!(rows.x, at), $splat(*scale));
-                            let mut v = x;
-                            $each!($NV, j => {
-                                v[j] = $add(x[j], $mul(h, acc[j]));
-                                flags = $flag(v[j], flags);
-                            });
-                            st!(v, next, at);
+                            let h = $splat(*scale);
+                            for o in (0..width).step_by(tile) {
+                                let (x, acc) = (ld!(rows.x, at + o), ld!(mono, acc_row + o));
+                                let mut v = x;
+                                $each!($NV, j => {
+                                    v[j] = $add(x[j], $mul(h, acc[j]));
+                                    flags = $flag(v[j], flags);
+                                });
+                                st!(v, next, at + o);
+                            }
                         }
                     }
                 }
@@ -430,13 +574,13 @@ macro_rules! run_block {
 
 /// Blocks of `NV` packs `P` in plain Rust: the portable path, the last lanes of a batch
 /// (`P = [T; 1]`), and the operation-counting tests.
-pub(super) struct Packs<P, const NV: usize>(std::marker::PhantomData<P>);
+pub(super) struct Packs<P, const NV: usize, const NT: usize = 1>(std::marker::PhantomData<P>);
 
-impl<T: Real, P: Pack<T>, const NV: usize> Runner<T> for Packs<P, NV> {
-    const WIDTH: usize = NV * P::LANES;
+impl<T: Real, P: Pack<T>, const NV: usize, const NT: usize> Runner<T> for Packs<P, NV, NT> {
+    const WIDTH: usize = NT * NV * P::LANES;
     #[inline(always)]
     fn run(
-        code: &[Instr],
+        code: &Code,
         rows: &Rows<'_, T>,
         base: usize,
         mono: &mut [T],
@@ -447,6 +591,7 @@ impl<T: Real, P: Pack<T>, const NV: usize> Runner<T> for Packs<P, NV> {
             P,
             P::LANES,
             NV,
+            NT,
             looped,
             P::load,
             P::store,
@@ -473,21 +618,20 @@ mod x86 {
     //! The runners of the x86-64 SIMD paths: the block body compiled inside a function with
     //! the instruction set enabled, so that the intrinsics are inlined into it (called from a
     //! generic helper without the feature, they stay out-of-line calls).
-    use super::{Instr, Row, Rows, Runner, Sink};
+    use super::{Code, Instr, Rows, Runner, Sink};
     use crate::integrate::Real;
-    use crate::simulate::pack::{ABS, INF, LIFT};
+    use crate::simulate::pack::{ABS, INF};
     use std::arch::x86_64::*;
 
-    /// Four packs of four doubles (AVX2): 16 lanes per block.
+    /// Tiles of four packs of four doubles (AVX2), four tiles (64 lanes) per block.
     pub(in crate::simulate) struct Avx2Blocks;
 
-    /// Eight packs of eight doubles (AVX-512F): 64 lanes per block (the accumulator and the
-    /// inner sum take 16 of the 32 registers).
+    /// One tile of eight packs of eight doubles (AVX-512F): 64 lanes per block.
     pub(in crate::simulate) struct Avx512Blocks;
 
     #[target_feature(enable = "avx2")]
     fn run_avx2(
-        code: &[Instr],
+        code: &Code,
         rows: &Rows<'_, f64>,
         base: usize,
         mono: &mut [f64],
@@ -498,6 +642,7 @@ mod x86 {
             __m256d,
             4,
             4,
+            4,
             unrolled4,
             // SAFETY (loads and stores): the slices hold at least 4 values.
             |s: &[f64]| unsafe { _mm256_loadu_pd(s[..4].as_ptr()) },
@@ -505,12 +650,11 @@ mod x86 {
             |v: f64| _mm256_set1_pd(v),
             |a, b| _mm256_add_pd(a, b),
             |a, b| _mm256_mul_pd(a, b),
-            _mm256_setzero_si256(),
-            |v: __m256d, f: __m256i| {
-                let a = _mm256_and_si256(_mm256_castpd_si256(v), _mm256_set1_epi64x(ABS as i64));
-                _mm256_or_si256(f, _mm256_add_epi64(a, _mm256_set1_epi64x(LIFT as i64)))
-            },
-            |f: __m256i| _mm256_movemask_pd(_mm256_castsi256_pd(f)) != 0,
+            _mm256_setzero_pd(),
+            // v − v is +0 where v is finite and NaN where it is ±∞ or NaN; the flags' sum is
+            // NaN once any was.
+            |v: __m256d, f: __m256d| _mm256_add_pd(f, _mm256_sub_pd(v, v)),
+            |f: __m256d| _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_UNORD_Q>(f, f)) != 0,
             code,
             rows,
             base,
@@ -521,7 +665,7 @@ mod x86 {
 
     #[target_feature(enable = "avx512f")]
     fn run_avx512(
-        code: &[Instr],
+        code: &Code,
         rows: &Rows<'_, f64>,
         base: usize,
         mono: &mut [f64],
@@ -532,6 +676,7 @@ mod x86 {
             __m512d,
             8,
             8,
+            1,
             unrolled8,
             // SAFETY (loads and stores): the slices hold at least 8 values.
             |s: &[f64]| unsafe { _mm512_loadu_pd(s[..8].as_ptr()) },
@@ -554,10 +699,10 @@ mod x86 {
     }
 
     impl Runner<f64> for Avx2Blocks {
-        const WIDTH: usize = 16;
+        const WIDTH: usize = 64;
         #[inline(always)]
         fn run(
-            code: &[Instr],
+            code: &Code,
             rows: &Rows<'_, f64>,
             base: usize,
             mono: &mut [f64],
@@ -573,7 +718,7 @@ mod x86 {
         const WIDTH: usize = 64;
         #[inline(always)]
         fn run(
-            code: &[Instr],
+            code: &Code,
             rows: &Rows<'_, f64>,
             base: usize,
             mono: &mut [f64],

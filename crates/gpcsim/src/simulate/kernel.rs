@@ -40,7 +40,7 @@ impl<T: Real> Buffers<T> {
         let n = plan.states() * capacity;
         let tableau = plan.settings.integrator.tableau();
         let fused = plan.fuses_euler();
-        let rows = plan.monomials + 1;
+        let rows = plan.bounds.scratch_rows;
         let one = T::from_f64(1.0);
         // Monomial rows of up to MAX_BLOCK lanes; the last row of a block of width W is at
         // (rows − 1)·W, so fill everything from the smallest such start with ones.
@@ -332,7 +332,7 @@ pub(super) fn integrate_on(
 ) -> Result<(), usize> {
     match isa {
         // Pairs of doubles: what SSE2 holds in a register.
-        Isa::Portable => integrate::<Packs<[f64; 2], 4>>(plan, lanes, b, inputs, observer),
+        Isa::Portable => integrate::<Packs<[f64; 2], 4, 8>>(plan, lanes, b, inputs, observer),
         // SAFETY: `isa` is only ever a path the CPU was detected to support.
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2 => unsafe { integrate_avx2(plan, lanes, b, inputs, observer) },

@@ -41,11 +41,12 @@
 //!
 //! ## Blocks of lanes
 //! The passes are lowered once per plan into one instruction list (`simulate/block.rs`) that
-//! the kernel runs on a *block* of lanes at a time (64 with AVX-512, 16 with AVX2, 8 portable:
-//! a few registers), with each equation's partial sum held in registers from its first term to
-//! its store; only the block's state monomials go through a small scratch buffer that stays in
-//! L1. Each instruction is its pass's operation on one term, in the pass's order, so a lane
-//! sees exactly the operations of the passes. The last block of a batch ends at its last lane
+//! the kernel runs on a *block* of 64 lanes at a time, each instruction (a run of terms of one
+//! sum, a monomial, a store) decoded once per block and run over the block's register tiles
+//! (16 lanes with AVX2, 64 with AVX-512, 8 portable), a tile's partial sum in registers over
+//! the run's terms; the block's state monomials, states and partial sums go through a small
+//! scratch buffer that stays in L1. Each instruction is its passes' operation on its terms, in
+//! the passes' order, so a lane sees exactly the operations of the passes. The last block of a batch ends at its last lane
 //! (overlapping the one before, whose lanes it recomputes to the same values); a batch
 //! narrower than a block runs lane by lane. For forward Euler with a purely polynomial
 //! right-hand side the step is one pass: each rate goes from the registers into

@@ -10,7 +10,9 @@
 //!
 //! Non-finiteness: with `a` the bits of `|v|` as an unsigned integer, `v` is ±∞ or NaN exactly
 //! when `a ≥` the bits of `+∞` (`2⁶³ − 2⁵²`); the flags keep the largest `a` (an AND and an
-//! unsigned maximum per register).
+//! unsigned maximum per register). AVX2, which has no unsigned 64-bit maximum, flags with
+//! `v − v` instead: `+0` where `v` is finite, NaN where it is ±∞ or NaN, summed into the
+//! flags, which turn NaN once any value was (a subtraction and an addition per register).
 
 use crate::integrate::Real;
 
@@ -18,8 +20,6 @@ use crate::integrate::Real;
 pub(super) const ABS: u64 = !(1 << 63);
 /// The bits of `+∞`: those of `|v|` reach it exactly when `v` is ±∞ or NaN.
 pub(super) const INF: u64 = 0x7ff0_0000_0000_0000;
-/// `2⁵²`: lifts the bits of `+∞` (`2⁶³ − 2⁵²`) and above to the sign bit.
-pub(super) const LIFT: u64 = 1 << 52;
 
 /// `LANES` values in registers.
 pub(super) trait Pack<T: Real>: Copy {

@@ -1,6 +1,6 @@
 //! Compiling a system into passes over the lanes (see the [module docs](super)).
 
-use super::block::{Bounds, Instr, lower};
+use super::block::{Bounds, Code, lower};
 use super::kappa::KappaTable;
 use crate::integrate::SolverSettings;
 use crate::system::grouping::GroupedTerms;
@@ -126,7 +126,7 @@ pub struct BatchPlan {
     /// The polynomial part of the right-hand side, pass by pass.
     pub(super) program: Vec<Op>,
     /// The same passes as one instruction list for a block of lanes (`simulate/block.rs`).
-    pub(super) code: Vec<Instr>,
+    pub(super) code: Code,
     /// The rows `code` indexes (checked to hold every index of `code`).
     pub(super) bounds: Bounds,
     /// `(equation, term)`.
@@ -340,7 +340,7 @@ impl BatchPlan {
 
         let bounds = Bounds {
             states: system.states.len(),
-            mono_rows: ordered.len() + 1,
+            scratch_rows: ordered.len() + 3 + system.states.len(),
             input_monomials: grouped.input_monomials.len(),
             weights: weights.len(),
             kappas: kappa_const.len(),
@@ -358,7 +358,7 @@ impl BatchPlan {
             kappa_timed,
             weights,
             used_time_functions: (0..used.len()).filter(|&m| used[m]).collect(),
-            code: lower(&program),
+            code: lower(&program, ordered.len(), system.states.len()),
             bounds,
             program,
             nonpolynomial,
