@@ -10,7 +10,8 @@
 //! once, and fresh memory is touched once.
 //!
 //! A fourth-order tensor whose slots 0 and 1 hold the same basis takes the path of
-//! `symmetric.rs` instead: half the walk, one exact allocation.
+//! `symmetric.rs` instead (half the walk, one exact allocation), as does a third-order one
+//! over total-degree slots whose slots 0 and 1 hold the same basis.
 
 use super::TensorBuilder;
 use super::storage::{RowBlock, SparseTensor};
@@ -32,6 +33,9 @@ impl TensorBuilder<'_> {
     pub fn build(&self) -> SparseTensor {
         if self.symmetric_leading_pair() {
             return self.build_symmetric4();
+        }
+        if self.symmetric_leading_pair3() {
+            return self.build_symmetric3();
         }
         let order = self.slots.len();
         let dims = self.slots[0].dims();

@@ -344,6 +344,8 @@ mod tests {
         assert_same_as_reference(&[h, leg, lag], &[&q, &p, &p]);
         assert_same_as_reference(&[jac, h, leg], &[&p, &q, &p]);
         assert_same_as_reference(&[jac, h, leg], &[&p, &p, &q]);
+        assert_same_as_reference(&[h; 3], &[&p, &p, &q]);
+        assert_same_as_reference(&[h; 3], &[&q, &q, &p]);
         assert_same_as_reference(&[lag, lag, jac], &[&p, &p, &q, &p]);
         assert_same_as_reference(&[h, lag, leg], &[&q, &p, &p, &q]);
         // Orders 2 and 5; one dimension.
@@ -380,28 +382,42 @@ mod tests {
         assert!(!symmetric(&[h, lag, leg], &[&q, &p, &p, &q]));
         assert!(!symmetric(&[h, leg, jac], &[&hyp, &p, &hyp, &p]));
         assert!(!symmetric(&[h, leg, jac], &[&p, &p, &q]));
+        // ... and which the third-order one (total-degree slots, slots 0 and 1 alike).
+        let symmetric3 = |f: &[Family], s: &[&Basis]| {
+            TensorBuilder::new(f, s).unwrap().symmetric_leading_pair3()
+        };
+        let b10 = Basis::total_degree(10, 4).unwrap();
+        assert!(symmetric3(&[h; 10], &[&b10, &b10, &b10]));
+        assert!(symmetric3(&[h; 3], &[&p, &p, &q]));
+        assert!(symmetric3(&[h; 3], &[&q, &q, &p]));
+        assert!(!symmetric3(&[h; 3], &[&q, &p, &p]));
+        assert!(!symmetric3(&[h, leg, jac], &[&hyp, &hyp, &hyp]));
+        assert!(!symmetric3(&[h; 4], &[&b4, &b4, &b4, &b4]));
     }
 
     #[test]
     fn build_is_the_same_on_any_thread_count() {
         let b = Basis::total_degree(3, 4).unwrap();
-        let builder = TensorBuilder::new(&[Family::Hermite; 3], &[&b, &b, &b, &b]).unwrap();
-        let on = |threads| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| builder.build())
-        };
-        let (one, three) = (on(1), on(3));
-        assert_eq!(one.nnz(), three.nnz());
-        for i in 0..b.len() {
-            assert!(
-                one.row(i)
-                    .zip(three.row(i))
-                    .all(|((a, x), (b, y))| a == b && x.to_bits() == y.to_bits()),
-                "row {i}"
-            );
+        // The symmetric fourth- and third-order paths.
+        for slots in [vec![&b; 4], vec![&b; 3]] {
+            let builder = TensorBuilder::new(&[Family::Hermite; 3], &slots).unwrap();
+            let on = |threads| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap()
+                    .install(|| builder.build())
+            };
+            let (one, three) = (on(1), on(3));
+            assert_eq!(one.nnz(), three.nnz());
+            for i in 0..b.len() {
+                assert!(
+                    one.row(i)
+                        .zip(three.row(i))
+                        .all(|((a, x), (b, y))| a == b && x.to_bits() == y.to_bits()),
+                    "row {i}"
+                );
+            }
         }
     }
 

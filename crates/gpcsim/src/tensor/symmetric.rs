@@ -1,5 +1,4 @@
-//! The fourth-order build over a symmetric pair of leading slots: half the walk, each entry
-//! written once into one exact allocation.
+//! The builds over a symmetric pair of leading slots (orders 3 and 4): half the walk.
 //!
 //! When slots 0 and 1 hold the same basis, the row `i`'s entries with slot-1 term `j`,
 //!
@@ -15,6 +14,13 @@
 //! both into row `i` (as `(j, k, l)`) and, for `j > i`, into row `j` (as `(i, k, l)`). The rows
 //! and their order are those of [`TensorBuilder::build`]'s general path (checked against the
 //! previous algorithm in the tests).
+//!
+//! Order 3 over total-degree slots ([`TensorBuilder::visit_row3`]) takes the same symmetry
+//! (`E(i, j)` = the entries `(k, ⟨Φᵢ Φⱼ Φₖ⟩)`, a 1-D factor `Σ_q w_q (φ_a φ_b) φ_c`) without
+//! a counting walk: each row `i` walks its segments `j ≥ i` once into a buffer of its own,
+//! which also gives every row's size; then row `j` is assembled from the mirrors `E(i, j)`,
+//! `i < j` (ascending `i`, each entry `(j, k)` of row `i` written as `(i, k)`), followed by its
+//! own segments. A segment's entries are copied rather than walked twice.
 
 use super::TensorBuilder;
 use super::storage::{RowBlock, SparseTensor};
@@ -77,7 +83,150 @@ fn same_terms(a: &Basis, b: &Basis) -> bool {
             && (0..a.len()).all(|i| a.multi_index(i) == b.multi_index(i)))
 }
 
+/// Row `i`'s segments `E(i, j)`, `j ≥ i`, in walk order: their entries `(j, k)` and values,
+/// and where each segment starts.
+#[derive(Default)]
+struct UpperRow {
+    others: Vec<u32>,
+    values: Vec<f64>,
+    /// `(j, first entry)` of each segment.
+    segments: Vec<(u32, u32)>,
+}
+
+impl Sink for UpperRow {
+    #[inline(always)]
+    fn entry(&mut self, others: &[u32], value: f64) {
+        self.others.extend_from_slice(&[others[0], others[1]]);
+        self.values.push(value);
+    }
+    #[inline(always)]
+    fn segment(&mut self, j: u32) {
+        self.segments.push((j, self.values.len() as u32));
+    }
+}
+
+impl UpperRow {
+    /// The entry range of segment `s`.
+    fn range(&self, s: usize) -> std::ops::Range<usize> {
+        let start = self.segments[s].1 as usize;
+        let end = self
+            .segments
+            .get(s + 1)
+            .map_or(self.values.len(), |&(_, e)| e as usize);
+        start..end
+    }
+}
+
 impl TensorBuilder<'_> {
+    /// Whether [`TensorBuilder::build_symmetric3`] applies: order 3 walked over total-degree
+    /// slots 1 and 2 ([`TensorBuilder::sparse_rows`]) with the same basis in slots 0 and 1.
+    pub(super) fn symmetric_leading_pair3(&self) -> bool {
+        self.slots.len() == 3
+            && self.sparse_rows
+            && self.max_degree[0] == self.max_degree[1]
+            && same_terms(self.slots[0], self.slots[1])
+    }
+
+    /// The build of a third-order tensor whose slots 0 and 1 hold the same basis (see the
+    /// module docs); the caller checks [`TensorBuilder::symmetric_leading_pair3`].
+    pub(super) fn build_symmetric3(&self) -> SparseTensor {
+        let rows = self.slots[0].len();
+        let dims = self.slots[0].dims();
+        let upper: Vec<UpperRow> = (0..rows)
+            .into_par_iter()
+            .with_max_len(1)
+            .map_init(
+                || (RowScratch::new(3, dims), 0, 0),
+                |(scratch, entries, segments), i| {
+                    // Reserved at the size of the thread's previous row.
+                    let mut row = UpperRow {
+                        others: Vec::with_capacity(2 * *entries),
+                        values: Vec::with_capacity(*entries),
+                        segments: Vec::with_capacity(*segments),
+                    };
+                    self.visit_row3(i, i as u32, scratch, &mut row);
+                    (*entries, *segments) = (row.values.len(), row.segments.len());
+                    row
+                },
+            )
+            .collect();
+        // Row j's mirrors: (i, segment of row i) for i < j, ascending i.
+        let mut mirrors: Vec<Vec<(u32, u32)>> = vec![Vec::new(); rows];
+        let mut lens: Vec<usize> = upper.iter().map(|u| u.values.len()).collect();
+        for (i, u) in upper.iter().enumerate() {
+            for (s, &(j, _)) in u.segments.iter().enumerate() {
+                let j = j as usize;
+                if j > i {
+                    mirrors[j].push((i as u32, s as u32));
+                    lens[j] += u.range(s).len();
+                }
+            }
+        }
+        let mut row_start = Vec::with_capacity(rows + 1);
+        row_start.push(0);
+        for (i, len) in lens.iter().enumerate() {
+            row_start.push(row_start[i] + len);
+        }
+        let nnz = row_start[rows];
+        let mut others: Vec<u32> = Vec::with_capacity(2 * nnz);
+        let mut values: Vec<f64> = Vec::with_capacity(nnz);
+        {
+            let mut other_rest = advise_huge_pages(&mut others.spare_capacity_mut()[..2 * nnz]);
+            let mut value_rest = advise_huge_pages(&mut values.spare_capacity_mut()[..nnz]);
+            let mut places: Vec<Place<'_>> = Vec::with_capacity(rows);
+            for &len in &lens {
+                let (o, o_rest) = std::mem::take(&mut other_rest).split_at_mut(2 * len);
+                let (v, v_rest) = std::mem::take(&mut value_rest).split_at_mut(len);
+                other_rest = o_rest;
+                value_rest = v_rest;
+                places.push((o, v));
+            }
+            places
+                .into_par_iter()
+                .zip(mirrors.par_iter())
+                .enumerate()
+                .with_max_len(1)
+                .for_each(|(j, ((o, v), mirrors))| {
+                    let mut e = 0;
+                    for &(i, s) in mirrors {
+                        let from = &upper[i as usize];
+                        for n in from.range(s as usize) {
+                            o[2 * e].write(i);
+                            o[2 * e + 1].write(from.others[2 * n + 1]);
+                            v[e].write(from.values[n]);
+                            e += 1;
+                        }
+                    }
+                    let own = &upper[j];
+                    for (slot, &x) in o[2 * e..].iter_mut().zip(&own.others) {
+                        slot.write(x);
+                    }
+                    for (slot, &x) in v[e..].iter_mut().zip(&own.values) {
+                        slot.write(x);
+                    }
+                    // Every place is written whole: its size was summed from these very parts.
+                    assert_eq!(e + own.values.len(), v.len(), "row {j}");
+                });
+        }
+        // SAFETY: the rows' places tile the first 2 nnz indices and nnz values, and each row
+        // wrote its whole place (asserted above).
+        unsafe {
+            others.set_len(2 * nnz);
+            values.set_len(nnz);
+        }
+        SparseTensor {
+            order: 3,
+            slot_sizes: self.slots.iter().map(|b| b.len()).collect(),
+            row_start,
+            block_of_row: vec![0; rows],
+            blocks: vec![RowBlock {
+                first_entry: 0,
+                others,
+                values,
+            }],
+        }
+    }
+
     /// Whether [`TensorBuilder::build_symmetric4`] applies: order 4 (walked by pair lists) with
     /// the same basis in slots 0 and 1.
     pub(super) fn symmetric_leading_pair(&self) -> bool {

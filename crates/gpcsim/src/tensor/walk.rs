@@ -16,7 +16,7 @@ impl TensorBuilder<'_> {
     /// other slots' indices as enumerated (slot 1 ascending, then the later slots).
     pub(super) fn visit_row(&self, i: usize, scratch: &mut RowScratch, f: &mut impl Sink) {
         if self.sparse_rows {
-            self.visit_row3(i, scratch, f);
+            self.visit_row3(i, 0, scratch, f);
             return;
         }
         let dims = scratch.dims;
@@ -49,7 +49,16 @@ impl TensorBuilder<'_> {
     /// where row i's or term j's degree is nonzero only. Elsewhere its degree is forced to 0
     /// with the factor 1.0, so the entries, their order and their values are those of the
     /// dense walk; a row costs its nonzero dimensions, not all n, per term j.
-    fn visit_row3(&self, i: usize, scratch: &mut RowScratch, f: &mut impl Sink) {
+    ///
+    /// Only the slot-1 terms `j ≥ min_j` are walked; [`Sink::segment`] is told of each before
+    /// its entries.
+    pub(super) fn visit_row3(
+        &self,
+        i: usize,
+        min_j: u32,
+        scratch: &mut RowScratch,
+        f: &mut impl Sink,
+    ) {
         let dims = scratch.dims;
         let (Some((compositions, degree_start)), Some(run_shares)) =
             (self.slots[2].ranking(), self.run_shares.as_deref())
@@ -61,7 +70,13 @@ impl TensorBuilder<'_> {
         }
         let basis = self.slots[1];
         let cap = self.max_degree[2];
-        let near = scratch.near_in_order(basis, cap);
+        // Terms j ≥ min_j have at least its degree (the basis is graded).
+        let min_degree = basis
+            .multi_index(min_j as usize)
+            .iter()
+            .map(|&d| d as usize)
+            .sum();
+        let near = scratch.near_in_order(basis, cap, min_degree);
         let (s0, s1) = (self.strides[0], self.strides[1]);
         let mut row_mask = 0u64;
         for d in 0..dims.min(64) {
@@ -69,7 +84,9 @@ impl TensorBuilder<'_> {
                 row_mask |= 1 << d;
             }
         }
-        for &(j, mask) in &near {
+        let first = near.partition_point(|&(j, _)| j < min_j);
+        for &(j, mask) in &near[first..] {
+            f.segment(j);
             let beta = basis.multi_index(j as usize);
             scratch.active.clear();
             let push = |d: usize, active: &mut Vec<ActiveDim>| {
@@ -189,7 +206,7 @@ impl TensorBuilder<'_> {
             // Order 3 over a total-degree basis: the terms j whose triangle the last slot can
             // close (Σ_d |a_d − b_d| ≤ cap) are exactly those the loop below keeps; find them
             // directly instead of testing all of them.
-            let near = scratch.near_in_order(basis, cap);
+            let near = scratch.near_in_order(basis, cap, 0);
             for &(j, _) in &near {
                 let alpha = basis.multi_index(j as usize);
                 for (d, &a) in alpha.iter().enumerate().take(dims) {
@@ -423,6 +440,10 @@ pub(super) trait Sink {
     fn count(&mut self, n: usize) {
         debug_assert_eq!(n, 0, "entries skipped by a sink that stores them");
     }
+    /// The entries that follow (up to the next call) have slot-1 index `j` (order 3 over
+    /// total-degree slots only; see [`TensorBuilder::visit_row3`]).
+    #[inline(always)]
+    fn segment(&mut self, _j: u32) {}
 }
 
 impl<F: FnMut(&[u32], f64)> Sink for F {
@@ -780,13 +801,14 @@ pub(super) struct RowScratch {
 impl RowScratch {
     /// The terms of `basis` within reach `cap` of the row's degrees (level 0 of `sums`), in
     /// basis order ([`near_terms`], [`sort_by_term`]); taken from `near`, to be put back.
-    fn near_in_order(&mut self, basis: &Basis, cap: usize) -> Vec<(u32, u64)> {
+    fn near_in_order(&mut self, basis: &Basis, cap: usize, min_degree: usize) -> Vec<(u32, u64)> {
         let mut near = std::mem::take(&mut self.near);
         near.clear();
         near_terms(
             &self.sums[..self.dims],
             basis,
             cap,
+            min_degree,
             &mut near,
             &mut self.a_prefix,
         );
@@ -1026,6 +1048,7 @@ fn near_terms(
     a: &[usize],
     basis: &Basis,
     reach: usize,
+    min_degree: usize,
     out: &mut Vec<(u32, u64)>,
     a_prefix: &mut [usize],
 ) {
@@ -1041,6 +1064,7 @@ fn near_terms(
         a,
         a_prefix,
         degree: basis.degree(),
+        min_degree,
         compositions,
         degree_start,
     };
@@ -1053,6 +1077,8 @@ struct Near<'t> {
     a: &'t [usize],
     a_prefix: &'t [usize],
     degree: usize,
+    /// Terms of lower total degree are not listed.
+    min_degree: usize,
     compositions: &'t [Vec<usize>],
     degree_start: &'t [usize],
 }
@@ -1072,7 +1098,9 @@ impl Near<'_> {
     ) {
         let dims = self.a.len();
         if d == 0 {
-            out.push(((self.degree_start[suffix] + rank) as u32, mask));
+            if suffix >= self.min_degree {
+                out.push(((self.degree_start[suffix] + rank) as u32, mask));
+            }
             return;
         }
         let d = d - 1;
@@ -1087,6 +1115,10 @@ impl Near<'_> {
             // The lower dims hold degree at most `left - bd`: any of a's degree there above
             // that is distance that must still be spent.
             if self.a_prefix[d].saturating_sub(left - bd) > reach {
+                continue;
+            }
+            // Nor can they hold more than a's degree there plus the reach left.
+            if suffix + bd + (left - bd).min(self.a_prefix[d] + reach) < self.min_degree {
                 continue;
             }
             let bit = if bd > 0 && d < 64 { 1u64 << d } else { 0 };
