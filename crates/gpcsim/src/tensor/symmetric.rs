@@ -150,15 +150,30 @@ impl TensorBuilder<'_> {
                 },
             )
             .collect();
-        // Row j's mirrors: (i, segment of row i) for i < j, ascending i.
-        let mut mirrors: Vec<Vec<(u32, u32)>> = vec![Vec::new(); rows];
+        // Row j's mirrors, (i, segment of row i) for i < j in ascending i, as compressed rows:
+        // counted, then placed.
         let mut lens: Vec<usize> = upper.iter().map(|u| u.values.len()).collect();
+        let mut mirror_start = vec![0u32; rows + 1];
         for (i, u) in upper.iter().enumerate() {
             for (s, &(j, _)) in u.segments.iter().enumerate() {
                 let j = j as usize;
                 if j > i {
-                    mirrors[j].push((i as u32, s as u32));
+                    mirror_start[j + 1] += 1;
                     lens[j] += u.range(s).len();
+                }
+            }
+        }
+        for j in 0..rows {
+            mirror_start[j + 1] += mirror_start[j];
+        }
+        let mut mirrors = vec![(0u32, 0u32); mirror_start[rows] as usize];
+        let mut cursor = mirror_start.clone();
+        for (i, u) in upper.iter().enumerate() {
+            for (s, &(j, _)) in u.segments.iter().enumerate() {
+                let j = j as usize;
+                if j > i {
+                    mirrors[cursor[j] as usize] = (i as u32, s as u32);
+                    cursor[j] += 1;
                 }
             }
         }
@@ -183,12 +198,12 @@ impl TensorBuilder<'_> {
             }
             places
                 .into_par_iter()
-                .zip(mirrors.par_iter())
                 .enumerate()
                 .with_max_len(1)
-                .for_each(|(j, ((o, v), mirrors))| {
+                .for_each(|(j, (o, v))| {
                     let mut e = 0;
-                    for &(i, s) in mirrors {
+                    let mine = mirror_start[j] as usize..mirror_start[j + 1] as usize;
+                    for &(i, s) in &mirrors[mine] {
                         let from = &upper[i as usize];
                         for n in from.range(s as usize) {
                             o[2 * e].write(i);
