@@ -24,7 +24,7 @@
 //! reusing each loaded operand).
 
 use super::offline::{QuadraticBlock, Source};
-use super::sparse::ClassedRows;
+use super::sparse::{ClassedRows, PairedRows};
 use super::*;
 use crate::integrate::Stages;
 
@@ -357,7 +357,15 @@ impl Galerkin {
                 // SAFETY: every entry's j, k < M (built offline), so each L-wide read lies in
                 // xa / xb (M records of L); every row r has (r + 1) L <= dst.len() (checked by
                 // `predict_many`); the kernel's path is supported by this CPU.
-                unsafe { kernel(&block.tensor, xa, xb, dst) };
+                unsafe {
+                    match (self.path, &block.paired) {
+                        #[cfg(target_arch = "x86_64")]
+                        (KernelPath::Avx2Fma, Some(paired)) => {
+                            batch_paired_avx2(paired, xa, xb, dst)
+                        }
+                        _ => kernel(&block.tensor, xa, xb, dst),
+                    }
+                }
             }
         }
         for chain in &self.chains {
@@ -794,6 +802,147 @@ unsafe fn batch_rows_avx2(c: &ClassedRows, xa: &[f64], xb: &[f64], out: &mut [f6
     }
 }
 
+/// AVX2+FMA on the [`PairedRows`] layout: the fused multiply-adds of
+/// [`rows_paired_avx2`](super::kernels::rows_paired_avx2), accumulator by accumulator in its
+/// order, for the group's eight scenarios as two halves of four.
+///
+/// # Safety
+/// As [`batch_rows_portable`] (every basis index of `c` `< M`), and the CPU must have AVX2 and
+/// FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn batch_paired_avx2(c: &PairedRows, xa: &[f64], xb: &[f64], out: &mut [f64]) {
+    use std::arch::x86_64::*;
+    macro_rules! at {
+        ($w:expr, $b:expr) => {
+            (($w >> (8 * $b)) & 0xff) as usize * L
+        };
+    }
+    for half in [0, 4] {
+        // SAFETY: `half + 4 <= L`, so every read below stays in the lane group.
+        let (pa, pb) = unsafe { (xa.as_ptr().add(half), xb.as_ptr().add(half)) };
+        let mut word = c.words.as_ptr();
+        let mut rest = c.rest_values.as_ptr();
+        let mut q = 0;
+        let z = _mm256_setzero_pd();
+        // SAFETY (whole block): the layout's counts match its words; see the contract.
+        unsafe {
+            macro_rules! single {
+                ($lo:ident, $hi:ident, $w:expr, $e:expr) => {{
+                    let (j, k) = (at!($w, 2 * $e), at!($w, 2 * $e + 1));
+                    $lo = _mm256_fmadd_pd(
+                        _mm256_loadu_pd(pa.add(j)),
+                        _mm256_loadu_pd(pb.add(k)),
+                        $lo,
+                    );
+                    $hi = _mm256_fmadd_pd(
+                        _mm256_loadu_pd(pb.add(j)),
+                        _mm256_loadu_pd(pa.add(k)),
+                        $hi,
+                    );
+                }};
+            }
+            macro_rules! pair {
+                ($l0:ident, $h0:ident, $l1:ident, $h1:ident, $w:expr, $t:expr) => {{
+                    let j = at!($w, 3 * $t);
+                    let (jl, jh) = (_mm256_loadu_pd(pa.add(j)), _mm256_loadu_pd(pb.add(j)));
+                    let (k1, k2) = (at!($w, 3 * $t + 1), at!($w, 3 * $t + 2));
+                    $l0 = _mm256_fmadd_pd(jl, _mm256_loadu_pd(pb.add(k1)), $l0);
+                    $h0 = _mm256_fmadd_pd(jh, _mm256_loadu_pd(pa.add(k1)), $h0);
+                    $l1 = _mm256_fmadd_pd(jl, _mm256_loadu_pd(pb.add(k2)), $l1);
+                    $h1 = _mm256_fmadd_pd(jh, _mm256_loadu_pd(pa.add(k2)), $h1);
+                }};
+            }
+            macro_rules! weighted {
+                ($lo:ident, $hi:ident, $w:expr, $e:expr) => {{
+                    let (j, k) = (at!($w, 2 * $e), at!($w, 2 * $e + 1));
+                    let v = _mm256_set1_pd(*rest);
+                    rest = rest.add(1);
+                    let tl = _mm256_mul_pd(_mm256_loadu_pd(pa.add(j)), _mm256_loadu_pd(pb.add(k)));
+                    let th = _mm256_mul_pd(_mm256_loadu_pd(pb.add(j)), _mm256_loadu_pd(pa.add(k)));
+                    $lo = _mm256_fmadd_pd(v, tl, $lo);
+                    $hi = _mm256_fmadd_pd(v, th, $hi);
+                }};
+            }
+            for r in 0..c.rows.len() {
+                let (classes, rest_len) = *c.row_len.get_unchecked(r);
+                let (mut acc_l, mut acc_h) = (z, z);
+                for _ in 0..classes {
+                    let (pairs, singles) = *c.class_len.get_unchecked(q);
+                    let (mut l0, mut l1, mut l2, mut l3) = (z, z, z, z);
+                    let (mut h0, mut h1, mut h2, mut h3) = (z, z, z, z);
+                    for _ in 0..pairs / 2 {
+                        let w = *word;
+                        word = word.add(1);
+                        pair!(l0, h0, l1, h1, w, 0);
+                        pair!(l2, h2, l3, h3, w, 1);
+                    }
+                    if pairs % 2 == 1 {
+                        let w = *word;
+                        word = word.add(1);
+                        pair!(l0, h0, l1, h1, w, 0);
+                    }
+                    for _ in 0..singles / 4 {
+                        let w = *word;
+                        word = word.add(1);
+                        single!(l0, h0, w, 0);
+                        single!(l1, h1, w, 1);
+                        single!(l2, h2, w, 2);
+                        single!(l3, h3, w, 3);
+                    }
+                    let left = singles % 4;
+                    if left > 0 {
+                        let w = *word;
+                        word = word.add(1);
+                        single!(l0, h0, w, 0);
+                        if left > 1 {
+                            single!(l1, h1, w, 1);
+                        }
+                        if left > 2 {
+                            single!(l2, h2, w, 2);
+                        }
+                    }
+                    let w = _mm256_set1_pd(*c.class_weight.get_unchecked(q));
+                    let lo = _mm256_add_pd(_mm256_add_pd(l0, l1), _mm256_add_pd(l2, l3));
+                    let hi = _mm256_add_pd(_mm256_add_pd(h0, h1), _mm256_add_pd(h2, h3));
+                    acc_l = _mm256_fmadd_pd(w, lo, acc_l);
+                    acc_h = _mm256_fmadd_pd(w, hi, acc_h);
+                    q += 1;
+                }
+                let (mut l0, mut l1, mut l2, mut l3) = (z, z, z, z);
+                let (mut h0, mut h1, mut h2, mut h3) = (z, z, z, z);
+                for _ in 0..rest_len / 4 {
+                    let w = *word;
+                    word = word.add(1);
+                    weighted!(l0, h0, w, 0);
+                    weighted!(l1, h1, w, 1);
+                    weighted!(l2, h2, w, 2);
+                    weighted!(l3, h3, w, 3);
+                }
+                let left = rest_len % 4;
+                if left > 0 {
+                    let w = *word;
+                    word = word.add(1);
+                    weighted!(l0, h0, w, 0);
+                    if left > 1 {
+                        weighted!(l1, h1, w, 1);
+                    }
+                    if left > 2 {
+                        weighted!(l2, h2, w, 2);
+                    }
+                }
+                let f = _mm256_set1_pd(*c.row_scale.get_unchecked(r));
+                let lo = _mm256_add_pd(_mm256_add_pd(l0, l1), _mm256_add_pd(l2, l3));
+                let hi = _mm256_add_pd(_mm256_add_pd(h0, h1), _mm256_add_pd(h2, h3));
+                let lo = _mm256_mul_pd(f, _mm256_add_pd(acc_l, lo));
+                let hi = _mm256_mul_pd(f, _mm256_add_pd(acc_h, hi));
+                let row = *c.rows.get_unchecked(r) as usize;
+                _mm256_storeu_pd(out.as_mut_ptr().add(row * L + half), _mm256_add_pd(lo, hi));
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -916,6 +1065,34 @@ mod tests {
             }
         }
         let rows = entries.rows.len();
+        // The paired layout on AVX2: its batched kernel against its one-scenario one.
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            let paired = PairedRows::new(&tensor).expect("indices < 256");
+            let mut out = vec![0.0; rows * L];
+            // SAFETY: j, k < m; rows 0..23 fit `out`; the features were detected.
+            unsafe { batch_paired_avx2(&paired, &sa, &sb, &mut out) };
+            for l in 0..L {
+                let x: Vec<f64> = (0..m)
+                    .map(|i| xa[i * L + l])
+                    .chain((0..m).map(|i| xb[i * L + l]))
+                    .collect();
+                let mut y = vec![0.0; m * QuadraticBlock::RECORD];
+                kernels::fill_records(&[(0, 0, 1)], &x, m, &scale, &mut y);
+                let mut sums = vec![vec![0.0; rows]; 4];
+                let dst: [*mut f64; 4] = std::array::from_fn(|q| sums[q].as_mut_ptr());
+                // SAFETY: basis indices < m; rows 0..23 fit; the features were detected.
+                unsafe { kernels::rows_paired_avx2(&paired, &y, dst) };
+                for r in 0..rows {
+                    assert_eq!(
+                        sums[0][r].to_bits(),
+                        out[r * L + l].to_bits(),
+                        "paired: row {r} lane {l}"
+                    );
+                }
+            }
+        }
         for (single, batched) in pairs {
             let mut out = vec![0.0; rows * L];
             // SAFETY: j, k < m; rows 0..23 fit `out`; the features were detected.

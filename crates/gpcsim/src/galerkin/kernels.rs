@@ -2,7 +2,7 @@
 //! nonzeros (see the [module docs](super)).
 
 use super::offline::*;
-use super::sparse::ClassedRows;
+use super::sparse::{ClassedRows, PairedRows};
 use super::*;
 use crate::system::grouping::KappaPart;
 
@@ -348,10 +348,17 @@ fn quadratic_products<C: FlopCounter>(
             *d = p.as_mut_ptr();
         }
         // SAFETY: every stored offset is 16 j or 16 k + 8 with j, k < M (built offline), so
-        // each 8-double read lies inside `y` (M records of 16); every row is <= max_row, inside
-        // each destination (asserted), and the destinations are distinct slots and the
-        // scratch; the kernel's path is supported by this CPU.
-        unsafe { kernel(&block.tensor, y, dst) };
+        // each 8-double read lies inside `y` (M records of 16), as every basis index of the
+        // paired rows is; every row is <= max_row, inside each destination (asserted), and
+        // the destinations are distinct slots and the scratch; the kernel's path is
+        // supported by this CPU.
+        unsafe {
+            match (path, &block.paired) {
+                #[cfg(target_arch = "x86_64")]
+                (KernelPath::Avx2Fma, Some(paired)) => rows_paired_avx2(paired, y, dst),
+                _ => kernel(&block.tensor, y, dst),
+            }
+        }
         counter.add(p as u64 * block.flops_per_product);
     }
 }
@@ -624,6 +631,148 @@ pub(super) unsafe fn rows_avx2(c: &ClassedRows, y: &[f64], dst: [*mut f64; 4]) {
                 _mm256_add_pd(lo, hi),
                 dst,
                 *e.rows.get_unchecked(r) as usize,
+            );
+        }
+    }
+}
+
+/// AVX2+FMA kernel of the [`PairedRows`] layout: a pair loads its shared half `Y[j][0..8]`
+/// once for both entries; per class, its pairs (two to a word) and its singles (four to a
+/// word) go into four accumulators per record half as the layout prescribes, are summed
+/// `(t₀ + t₁) + (t₂ + t₃)` and weighted once; the rest as in [`rows_avx2`]; the row's factor
+/// last. The same fused multiply-adds as [`rows_avx2`] (one per entry and half), in another
+/// order.
+///
+/// # Safety
+/// Every basis index of `c` is `< M` with `y` of `M` records; `dst` as for [`rows_portable`];
+/// the CPU must have AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+pub(super) unsafe fn rows_paired_avx2(c: &PairedRows, y: &[f64], dst: [*mut f64; 4]) {
+    use std::arch::x86_64::*;
+    const R: usize = QuadraticBlock::RECORD;
+    let yp = y.as_ptr();
+    let mut word = c.words.as_ptr();
+    let mut rest = c.rest_values.as_ptr();
+    let mut q = 0;
+    let z = _mm256_setzero_pd();
+    // Record offset of byte `b` of word `w`.
+    macro_rules! at {
+        ($w:expr, $b:expr) => {
+            (($w >> (8 * $b)) & 0xff) as usize * R
+        };
+    }
+    // SAFETY (whole block): the words, classes and rest values are read as the layout built
+    // them (every count matches its words); basis indices < M, see the contract.
+    unsafe {
+        macro_rules! single {
+            ($lo:ident, $hi:ident, $w:expr, $e:expr) => {{
+                let j = yp.add(at!($w, 2 * $e));
+                let k = yp.add(at!($w, 2 * $e + 1) + 8);
+                $lo = _mm256_fmadd_pd(_mm256_loadu_pd(j), _mm256_loadu_pd(k), $lo);
+                $hi = _mm256_fmadd_pd(_mm256_loadu_pd(j.add(4)), _mm256_loadu_pd(k.add(4)), $hi);
+            }};
+        }
+        macro_rules! pair {
+            ($l0:ident, $h0:ident, $l1:ident, $h1:ident, $w:expr, $t:expr) => {{
+                let j = yp.add(at!($w, 3 * $t));
+                let (jl, jh) = (_mm256_loadu_pd(j), _mm256_loadu_pd(j.add(4)));
+                let k1 = yp.add(at!($w, 3 * $t + 1) + 8);
+                let k2 = yp.add(at!($w, 3 * $t + 2) + 8);
+                $l0 = _mm256_fmadd_pd(jl, _mm256_loadu_pd(k1), $l0);
+                $h0 = _mm256_fmadd_pd(jh, _mm256_loadu_pd(k1.add(4)), $h0);
+                $l1 = _mm256_fmadd_pd(jl, _mm256_loadu_pd(k2), $l1);
+                $h1 = _mm256_fmadd_pd(jh, _mm256_loadu_pd(k2.add(4)), $h1);
+            }};
+        }
+        macro_rules! weighted {
+            ($lo:ident, $hi:ident, $w:expr, $e:expr) => {{
+                let j = yp.add(at!($w, 2 * $e));
+                let k = yp.add(at!($w, 2 * $e + 1) + 8);
+                let v = _mm256_set1_pd(*rest);
+                rest = rest.add(1);
+                let tl = _mm256_mul_pd(_mm256_loadu_pd(j), _mm256_loadu_pd(k));
+                let th = _mm256_mul_pd(_mm256_loadu_pd(j.add(4)), _mm256_loadu_pd(k.add(4)));
+                $lo = _mm256_fmadd_pd(v, tl, $lo);
+                $hi = _mm256_fmadd_pd(v, th, $hi);
+            }};
+        }
+        for r in 0..c.rows.len() {
+            let (classes, rest_len) = *c.row_len.get_unchecked(r);
+            let (mut acc_l, mut acc_h) = (z, z);
+            for _ in 0..classes {
+                let (pairs, singles) = *c.class_len.get_unchecked(q);
+                let (mut l0, mut l1, mut l2, mut l3) = (z, z, z, z);
+                let (mut h0, mut h1, mut h2, mut h3) = (z, z, z, z);
+                for _ in 0..pairs / 2 {
+                    let w = *word;
+                    word = word.add(1);
+                    pair!(l0, h0, l1, h1, w, 0);
+                    pair!(l2, h2, l3, h3, w, 1);
+                }
+                if pairs % 2 == 1 {
+                    let w = *word;
+                    word = word.add(1);
+                    pair!(l0, h0, l1, h1, w, 0);
+                }
+                for _ in 0..singles / 4 {
+                    let w = *word;
+                    word = word.add(1);
+                    single!(l0, h0, w, 0);
+                    single!(l1, h1, w, 1);
+                    single!(l2, h2, w, 2);
+                    single!(l3, h3, w, 3);
+                }
+                let left = singles % 4;
+                if left > 0 {
+                    let w = *word;
+                    word = word.add(1);
+                    single!(l0, h0, w, 0);
+                    if left > 1 {
+                        single!(l1, h1, w, 1);
+                    }
+                    if left > 2 {
+                        single!(l2, h2, w, 2);
+                    }
+                }
+                let w = _mm256_set1_pd(*c.class_weight.get_unchecked(q));
+                let lo = _mm256_add_pd(_mm256_add_pd(l0, l1), _mm256_add_pd(l2, l3));
+                let hi = _mm256_add_pd(_mm256_add_pd(h0, h1), _mm256_add_pd(h2, h3));
+                acc_l = _mm256_fmadd_pd(w, lo, acc_l);
+                acc_h = _mm256_fmadd_pd(w, hi, acc_h);
+                q += 1;
+            }
+            let (mut l0, mut l1, mut l2, mut l3) = (z, z, z, z);
+            let (mut h0, mut h1, mut h2, mut h3) = (z, z, z, z);
+            for _ in 0..rest_len / 4 {
+                let w = *word;
+                word = word.add(1);
+                weighted!(l0, h0, w, 0);
+                weighted!(l1, h1, w, 1);
+                weighted!(l2, h2, w, 2);
+                weighted!(l3, h3, w, 3);
+            }
+            let left = rest_len % 4;
+            if left > 0 {
+                let w = *word;
+                word = word.add(1);
+                weighted!(l0, h0, w, 0);
+                if left > 1 {
+                    weighted!(l1, h1, w, 1);
+                }
+                if left > 2 {
+                    weighted!(l2, h2, w, 2);
+                }
+            }
+            let f = _mm256_set1_pd(*c.row_scale.get_unchecked(r));
+            let lo = _mm256_add_pd(_mm256_add_pd(l0, l1), _mm256_add_pd(l2, l3));
+            let hi = _mm256_add_pd(_mm256_add_pd(h0, h1), _mm256_add_pd(h2, h3));
+            let lo = _mm256_mul_pd(f, _mm256_add_pd(acc_l, lo));
+            let hi = _mm256_mul_pd(f, _mm256_add_pd(acc_h, hi));
+            store_lanes(
+                _mm256_add_pd(lo, hi),
+                dst,
+                *c.rows.get_unchecked(r) as usize,
             );
         }
     }
@@ -932,6 +1081,33 @@ mod tests {
                 let out = unsafe { row_sums(kernel, &tensor, &y) };
                 for (a, b) in out.iter().zip(&reference) {
                     assert!((a - b).abs() < 1e-13, "{a} vs {b}");
+                }
+            }
+            // The paired layout (the same rows as pairs and singles) on AVX2: it takes an entry
+            // (j, k) as (k, j) where that pairs it, which needs records of the form
+            // [a | b | b | a] (as `fill_records` writes them).
+            let records: Vec<f64> = y
+                .chunks_exact(QuadraticBlock::RECORD)
+                .flat_map(|r| [&r[..4], &r[4..8], &r[4..8], &r[..4]].concat())
+                .collect();
+            // SAFETY: offsets are 16 j and 16 k + 8 with j, k < m.
+            let reference = unsafe { row_sums(rows_portable, &tensor, &records) };
+            let paired = PairedRows::new(&tensor).expect("indices < 256");
+            assert!(paired.class_len.iter().any(|&(p, _)| p % 2 == 1));
+            assert!(paired.class_len.iter().any(|&(p, _)| p >= 2));
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                let len = rows;
+                let mut out = vec![vec![0.0; len]; 4];
+                let dst: [*mut f64; 4] = std::array::from_fn(|l| out[l].as_mut_ptr());
+                // SAFETY: basis indices < m; rows 0..23 fit; the features were detected.
+                unsafe { rows_paired_avx2(&paired, &records, dst) };
+                for r in 0..rows {
+                    for l in 0..4 {
+                        let (a, b) = (out[l][r], reference[r * 4 + l]);
+                        assert!((a - b).abs() < 1e-13, "row {r} lane {l}: {a} vs {b}");
+                    }
                 }
             }
         }

@@ -1,7 +1,7 @@
 //! The offline phase: bases, exact input PCEs, the sparse tensors restricted to the rows that
 //! are read, and the compiled groups of terms (see the [module docs](super)).
 
-use super::sparse::{ClassedRows, SparseRows};
+use super::sparse::{ClassedRows, PairedRows, SparseRows};
 use super::*;
 use crate::input_map::InputMap;
 use crate::system::grouping::{GroupedTerms, KappaPart};
@@ -110,6 +110,9 @@ pub(super) struct QuadraticBlock {
     /// `16 j | (16 k + 8) << 32` into the chunk's records (one load for both), weights
     /// `w_ijk` (diagonal ones halved), in classes; each row's factor `σ_i`.
     pub(super) tensor: ClassedRows,
+    /// The same rows as pairs and singles ([`PairedRows`]), for the AVX2+FMA kernels; `None`
+    /// when a basis index exceeds a byte (they then read `tensor`).
+    pub(super) paired: Option<PairedRows>,
     /// `σ_j` of every basis index `j < M`, that the records are multiplied by.
     pub(super) scale: Vec<f64>,
     /// Each chunk's products: (product slot, state a, state b), at most `LANES` of them.
@@ -374,6 +377,7 @@ impl Galerkin {
                 max_row,
                 flops_per_product,
                 scale: scale[..m].to_vec(),
+                paired: PairedRows::new(&tensor),
                 tensor,
                 chunks: lanes
                     .chunks(QuadraticBlock::LANES)

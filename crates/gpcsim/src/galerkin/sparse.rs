@@ -168,6 +168,180 @@ impl ClassedRows {
     }
 }
 
+/// [`ClassedRows`] as the AVX2 kernels read them: every class's entries decomposed into *pairs*
+/// `(j; k₁, k₂)`, two entries sharing the basis index `j`, and *singles* `(j, k)`, so that a
+/// pair loads the half `Y[j][0..8]` of its shared record once for both entries (6 record loads
+/// for 2 entries instead of 8), with the indices as bytes, several to one 8-byte load.
+///
+/// An entry `(j, k)` may be taken as `(k, j)`: in records of the form `[a | b | b | a]` (as
+/// the kernels fill them) its record form `Y[j][0..8] ⊙ Y[k][8..16]` is `[a_j b_k | b_j a_k]`,
+/// that of `(k, j)` the same two products in the other halves, and the kernels add the
+/// halves. Within a class the entries are the edges of a graph on the basis
+/// indices; every connected graph with an even number of edges splits into paths of two
+/// edges (A. Kotzig, 1957), found here by one depth-first search per component, so a class
+/// leaves one single per component of odd size (degree-4 truck: 930 pairs and 1,588 singles
+/// of its 3,448 class entries; its rows are near-matchings, most components one edge).
+///
+/// The words, per row: for each class, `⌈pairs / 2⌉` words of two pairs (bytes `3t..3t+3`:
+/// `j, k₁, k₂` of pair `t`), then `⌈singles / 4⌉` words of four singles (bytes `2e, 2e+1`:
+/// `j, k` of single `e`); then `⌈rest / 4⌉` words of four rest entries, their weights in
+/// `rest_values`. Unused bytes are 0. The accumulators (four per record half, as in
+/// [`ClassedRows`]' kernels) take pair `t` of a word in `2t` and `2t + 1`, a lone last pair
+/// in 0 and 1, single `e` of a word in `e`: the kernels that read this layout (one-scenario
+/// and batched) execute the same fused multiply-adds per accumulator in the same order.
+#[derive(Debug, Clone)]
+pub(super) struct PairedRows {
+    /// Which tensor row each stored row is (as in the [`ClassedRows`] it was made from).
+    pub(super) rows: Vec<u32>,
+    /// Per row: its classes and its rest entries.
+    pub(super) row_len: Vec<(u32, u32)>,
+    /// The factor `σ_r` of each row.
+    pub(super) row_scale: Vec<f64>,
+    /// Per class, row after row: its pairs and its singles.
+    pub(super) class_len: Vec<(u32, u32)>,
+    /// The shared weight of each class.
+    pub(super) class_weight: Vec<f64>,
+    /// The basis indices, eight bytes to a word (see above).
+    pub(super) words: Vec<u64>,
+    /// The weights of the rest entries, in order.
+    pub(super) rest_values: Vec<f64>,
+}
+
+impl PairedRows {
+    /// `classed`'s rows, whose entries store the record offsets `16 j | (16 k + 8) << 32`, as
+    /// pairs and singles; `None` where a basis index does not fit a byte (`M > 256`).
+    pub(super) fn new(classed: &ClassedRows) -> Option<Self> {
+        let e = &classed.entries;
+        let jk = |w: u64| -> Option<(u8, u8)> {
+            let (j, k) = (w as u32, (w >> 32) as u32);
+            debug_assert!(j % 16 == 0 && k % 16 == 8);
+            Some((u8::try_from(j / 16).ok()?, u8::try_from(k / 16).ok()?))
+        };
+        let mut out = Self {
+            rows: e.rows.clone(),
+            row_len: Vec::with_capacity(e.rows.len()),
+            row_scale: classed.row_scale.clone(),
+            class_len: Vec::with_capacity(classed.class_weight.len()),
+            class_weight: classed.class_weight.clone(),
+            words: Vec::new(),
+            rest_values: Vec::new(),
+        };
+        let mut split = PairSplit::default();
+        for r in 0..e.rows.len() {
+            let mut start = e.row_start[r] as usize;
+            for q in classed.classes(r) {
+                let end = classed.class_end[q] as usize;
+                let edges = e.index[start..end]
+                    .iter()
+                    .map(|&w| jk(w))
+                    .collect::<Option<Vec<_>>>()?;
+                split.run(&edges);
+                for two in split.pairs.chunks(2) {
+                    out.words.push(pack(two.iter().flatten().copied()));
+                }
+                for four in split.singles.chunks(4) {
+                    out.words.push(pack(four.iter().flatten().copied()));
+                }
+                out.class_len
+                    .push((split.pairs.len() as u32, split.singles.len() as u32));
+                start = end;
+            }
+            let end = e.row_start[r + 1] as usize;
+            let rest = e.index[start..end]
+                .iter()
+                .map(|&w| jk(w).map(|(j, k)| [j, k]))
+                .collect::<Option<Vec<_>>>()?;
+            for four in rest.chunks(4) {
+                out.words.push(pack(four.iter().flatten().copied()));
+            }
+            out.rest_values.extend_from_slice(&e.values[start..end]);
+            out.row_len
+                .push((classed.classes(r).len() as u32, (end - start) as u32));
+        }
+        Some(out)
+    }
+}
+
+/// Up to eight bytes as one word, the first in the lowest byte.
+fn pack(bytes: impl IntoIterator<Item = u8>) -> u64 {
+    bytes
+        .into_iter()
+        .enumerate()
+        .fold(0, |w, (n, b)| w | (b as u64) << (8 * n))
+}
+
+/// The decomposition of one class's entries (the edges of a graph on the basis indices, a
+/// diagonal entry a loop) into pairs `[j, k₁, k₂]`, two edges at `j`, and singles `[j, k]`:
+/// a depth-first search pairs, at each vertex after its subtrees, the edges left there, and a
+/// last odd one with the edge to its parent, so that only the root of a component of odd
+/// size keeps a single (the most pairs there can be). Its buffers are reused class after
+/// class.
+#[derive(Debug, Default)]
+struct PairSplit {
+    edges: Vec<(u8, u8)>,
+    taken: Vec<bool>,
+    visited: Vec<bool>,
+    pairs: Vec<[u8; 3]>,
+    singles: Vec<[u8; 2]>,
+}
+
+impl PairSplit {
+    fn run(&mut self, edges: &[(u8, u8)]) {
+        self.edges.clear();
+        self.edges.extend_from_slice(edges);
+        self.taken.clear();
+        self.taken.resize(edges.len(), false);
+        self.visited.clear();
+        self.visited.resize(256, false);
+        self.pairs.clear();
+        self.singles.clear();
+        for (n, &(j, _)) in edges.iter().enumerate() {
+            if !self.taken[n] {
+                // Both ends are unvisited: a visited vertex has taken all its edges.
+                self.visit(j, None);
+            }
+        }
+    }
+
+    /// Visits `v` (reached through edge `parent`): takes and pairs its untaken edges; returns
+    /// whether the parent edge was used here.
+    fn visit(&mut self, v: u8, parent: Option<usize>) -> bool {
+        self.visited[v as usize] = true;
+        let other = |e: (u8, u8)| if e.0 == v { e.1 } else { e.0 };
+        let mut open: Option<usize> = None;
+        for n in 0..self.edges.len() {
+            let e = self.edges[n];
+            if self.taken[n] || (e.0 != v && e.1 != v) {
+                continue;
+            }
+            self.taken[n] = true;
+            let u = other(e);
+            // A tree edge stays here unless the child used it; a loop or an edge back to a
+            // visited vertex stays here.
+            let stays = u == v || self.visited[u as usize] || !self.visit(u, Some(n));
+            if stays {
+                match open.take() {
+                    Some(m) => self.pairs.push([v, other(self.edges[m]), u]),
+                    None => open = Some(n),
+                }
+            }
+        }
+        match (open, parent) {
+            (Some(m), Some(p)) => {
+                self.pairs
+                    .push([v, other(self.edges[m]), other(self.edges[p])]);
+                true
+            }
+            (Some(m), None) => {
+                let (j, k) = self.edges[m];
+                self.singles.push([j, k]);
+                false
+            }
+            (None, _) => false,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -199,5 +373,90 @@ mod tests {
         let mut index = c.entries.index.clone();
         index.sort();
         assert_eq!(index, (0..13).collect::<Vec<u64>>());
+    }
+
+    /// The pairs and singles of a class are its entries, each once (a pair's two at its
+    /// shared index, in either orientation), with one single per connected component of odd
+    /// size and none other (the most pairs possible); the words decode to them.
+    #[test]
+    fn pairs_cover_each_class_entry_once() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = |n: u64| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state % n
+        };
+        let mut split = PairSplit::default();
+        for case in 0..200 {
+            // Sparse graphs (mostly single edges, as the Hermite rows), denser ones, loops.
+            let vertices = 3 + rnd(if case % 2 == 0 { 60 } else { 8 });
+            let mut edges: Vec<(u8, u8)> = Vec::new();
+            for _ in 0..rnd(30) {
+                let (a, b) = (rnd(vertices) as u8, rnd(vertices) as u8);
+                let e = (a.min(b), a.max(b));
+                if !edges.contains(&e) {
+                    edges.push(e);
+                }
+            }
+            split.run(&edges);
+            let mut got: Vec<(u8, u8)> = split
+                .pairs
+                .iter()
+                .flat_map(|&[v, a, b]| [(v, a), (v, b)])
+                .chain(split.singles.iter().map(|&[j, k]| (j, k)))
+                .map(|(a, b)| (a.min(b), a.max(b)))
+                .collect();
+            got.sort();
+            let mut want = edges.clone();
+            want.sort();
+            assert_eq!(got, want, "case {case}");
+            // Components of odd size, by union-find.
+            let mut root: Vec<usize> = (0..256).collect();
+            fn find(root: &mut [usize], x: usize) -> usize {
+                let mut x = x;
+                while root[x] != x {
+                    x = root[x];
+                }
+                x
+            }
+            for &(a, b) in &edges {
+                let (ra, rb) = (find(&mut root, a as usize), find(&mut root, b as usize));
+                root[ra] = rb;
+            }
+            let mut size = vec![0usize; 256];
+            for &(a, _) in &edges {
+                size[find(&mut root, a as usize)] += 1;
+            }
+            let odd = size.iter().filter(|&&n| n % 2 == 1).count();
+            assert_eq!(split.singles.len(), odd, "case {case}");
+        }
+        // The words of a row: two classes (pairs and singles) and a rest.
+        let off = |j: u64, k: u64| (16 * j) | ((16 * k + 8) << 32);
+        let mut c = ClassedRows::new();
+        let mut row: Vec<(u64, f64)> = [(1, 2), (2, 3), (3, 4), (0, 5), (6, 6)]
+            .map(|(j, k)| (off(j, k), 0.5))
+            .to_vec();
+        row.push((off(7, 8), 0.25));
+        row.extend([(7, 9), (9, 10), (11, 12), (13, 14)].map(|(j, k)| (off(j, k), 1.0)));
+        c.push_row(3, 2.0, row);
+        let p = PairedRows::new(&c).unwrap();
+        assert_eq!(p.rows, [3]);
+        assert_eq!(p.row_len, [(2, 1)]);
+        // Weight 0.5: 1-2-3-4 is one pair and a single, 0-5 and the loop 6-6 singles; 1.0:
+        // 7-9-10 a pair, 11-12 and 13-14 singles.
+        assert_eq!(p.class_weight, [0.5, 1.0]);
+        assert_eq!(p.class_len, [(1, 3), (1, 2)]);
+        assert_eq!(p.rest_values, [0.25]);
+        assert_eq!(p.words.len(), 2 + 2 + 1);
+        assert_eq!(p.words[4], 7 | 8 << 8);
+        let bytes = |w: u64, n: usize| (0..n).map(|b| (w >> (8 * b)) as u8).collect::<Vec<_>>();
+        let pair = bytes(p.words[0], 3);
+        assert!(pair[1] != pair[2] && [pair[0], pair[1], pair[2]].contains(&2));
+        assert_eq!(p.words[0] >> 24, 0, "unused bytes are 0");
+        // Indices past a byte are refused.
+        let mut big = ClassedRows::new();
+        big.push_row(0, 1.0, vec![(off(1, 300), 1.0)]);
+        assert!(PairedRows::new(&big).is_none());
     }
 }
