@@ -274,11 +274,15 @@ fn pack(bytes: impl IntoIterator<Item = u8>) -> u64 {
 /// diagonal entry a loop) into pairs `[j, k₁, k₂]`, two edges at `j`, and singles `[j, k]`:
 /// a depth-first search pairs, at each vertex after its subtrees, the edges left there, and a
 /// last odd one with the edge to its parent, so that only the root of a component of odd
-/// size keeps a single (the most pairs there can be). Its buffers are reused class after
-/// class.
+/// size keeps a single (the most pairs there can be), in time linear in the edges. Its
+/// buffers are reused class after class.
 #[derive(Debug, Default)]
 struct PairSplit {
     edges: Vec<(u8, u8)>,
+    /// The edges at vertex `v` (a loop once), in edge order: `incident[start[v]..start[v + 1]]`.
+    start: Vec<u32>,
+    incident: Vec<u32>,
+    fill: Vec<u32>,
     taken: Vec<bool>,
     visited: Vec<bool>,
     pairs: Vec<[u8; 3]>,
@@ -289,6 +293,29 @@ impl PairSplit {
     fn run(&mut self, edges: &[(u8, u8)]) {
         self.edges.clear();
         self.edges.extend_from_slice(edges);
+        self.start.clear();
+        self.start.resize(257, 0);
+        for &(j, k) in edges {
+            self.start[j as usize + 1] += 1;
+            if k != j {
+                self.start[k as usize + 1] += 1;
+            }
+        }
+        for v in 0..256 {
+            self.start[v + 1] += self.start[v];
+        }
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.start[..256]);
+        self.incident.clear();
+        self.incident.resize(self.start[256] as usize, 0);
+        for (n, &(j, k)) in edges.iter().enumerate() {
+            let ends = [j, k];
+            for &v in &ends[..if j == k { 1 } else { 2 }] {
+                let at = &mut self.fill[v as usize];
+                self.incident[*at as usize] = n as u32;
+                *at += 1;
+            }
+        }
         self.taken.clear();
         self.taken.resize(edges.len(), false);
         self.visited.clear();
@@ -309,9 +336,11 @@ impl PairSplit {
         self.visited[v as usize] = true;
         let other = |e: (u8, u8)| if e.0 == v { e.1 } else { e.0 };
         let mut open: Option<usize> = None;
-        for n in 0..self.edges.len() {
+        let at = self.start[v as usize] as usize..self.start[v as usize + 1] as usize;
+        for t in at {
+            let n = self.incident[t] as usize;
             let e = self.edges[n];
-            if self.taken[n] || (e.0 != v && e.1 != v) {
+            if self.taken[n] {
                 continue;
             }
             self.taken[n] = true;
