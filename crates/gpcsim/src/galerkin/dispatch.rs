@@ -10,8 +10,9 @@
 //! CPU runs; [`Galerkin::with_kernel_path`](super::Galerkin::with_kernel_path) picks another
 //! (e.g. the portable one, to check it), refusing one the CPU lacks. The online step then reads
 //! the choice instead of testing CPU features on every call. The paths differ only in the
-//! state products' rounding (a fused multiply-add rounds once): every path agrees with the
-//! others to rounding, and [`Galerkin::predict_many`](super::Galerkin::predict_many) is bit for
+//! state products' rounding (a fused multiply-add rounds once, and the AVX2+FMA kernels sum a
+//! class's entries in pairs that share a basis index, in another order): every path agrees
+//! with the others to rounding, and [`Galerkin::predict_many`](super::Galerkin::predict_many) is bit for
 //! bit [`Galerkin::predict`](super::Galerkin::predict) on the same path.
 //!
 //! ## Reference
@@ -28,7 +29,8 @@
 ///
 /// [`Galerkin::new`](super::Galerkin::new) takes [`KernelPath::detect`];
 /// [`Galerkin::with_kernel_path`](super::Galerkin::with_kernel_path) picks another. The paths
-/// differ only in the state products' rounding (a fused multiply-add rounds once), and
+/// differ only in the state products' rounding (a fused multiply-add rounds once; AVX2+FMA
+/// also sums in another order), and
 /// [`Galerkin::predict_many`](super::Galerkin::predict_many) is bit for bit
 /// [`Galerkin::predict`](super::Galerkin::predict) on the same path.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]

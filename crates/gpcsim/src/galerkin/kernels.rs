@@ -948,9 +948,10 @@ mod tests {
     use super::*;
 
     /// Two kernel paths' predictions agree to this, relative to the largest coefficient of
-    /// the state: they differ only where a multiply-add is fused (half an ulp of one term per
-    /// state-product entry and step, in sums of thousands of terms that mostly cancel), so a
-    /// few thousand ε (10⁻¹²) bounds 300 steps of a stable system (measured: 5 · 10⁻²²).
+    /// the state: they differ only where a multiply-add is fused and, on AVX2+FMA, in the order
+    /// a class's entries are summed (half an ulp of one term per state-product entry and step,
+    /// in sums of thousands of terms that mostly cancel), so a few thousand ε (10⁻¹²) bounds
+    /// 300 steps of a stable system (measured with the fusing alone: 5 · 10⁻²²).
     const PATHS_AGREE: f64 = 1e-12;
 
     /// Every kernel path this CPU runs predicts the truck (degree 4: the fused state-product

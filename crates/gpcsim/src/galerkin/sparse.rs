@@ -231,11 +231,11 @@ impl PairedRows {
             let mut start = e.row_start[r] as usize;
             for q in classed.classes(r) {
                 let end = classed.class_end[q] as usize;
-                let edges = e.index[start..end]
-                    .iter()
-                    .map(|&w| jk(w))
-                    .collect::<Option<Vec<_>>>()?;
-                split.run(&edges);
+                split.edges.clear();
+                for &w in &e.index[start..end] {
+                    split.edges.push(jk(w)?);
+                }
+                split.run();
                 for two in split.pairs.chunks(2) {
                     out.words.push(pack(two.iter().flatten().copied()));
                 }
@@ -247,12 +247,12 @@ impl PairedRows {
                 start = end;
             }
             let end = e.row_start[r + 1] as usize;
-            let rest = e.index[start..end]
-                .iter()
-                .map(|&w| jk(w).map(|(j, k)| [j, k]))
-                .collect::<Option<Vec<_>>>()?;
-            for four in rest.chunks(4) {
-                out.words.push(pack(four.iter().flatten().copied()));
+            for four in e.index[start..end].chunks(4) {
+                let mut bytes = [0; 8];
+                for (b, &w) in bytes.chunks_exact_mut(2).zip(four) {
+                    (b[0], b[1]) = jk(w)?;
+                }
+                out.words.push(pack(bytes));
             }
             out.rest_values.extend_from_slice(&e.values[start..end]);
             out.row_len
@@ -278,11 +278,15 @@ fn pack(bytes: impl IntoIterator<Item = u8>) -> u64 {
 /// buffers are reused class after class.
 #[derive(Debug, Default)]
 struct PairSplit {
+    /// The class's entries (set by the caller).
     edges: Vec<(u8, u8)>,
+    /// Each basis index's vertex number in this class (`u16::MAX` where absent; 256 long).
+    local: Vec<u16>,
+    /// The basis index of each vertex.
+    vertices: Vec<u8>,
     /// The edges at vertex `v` (a loop once), in edge order: `incident[start[v]..start[v + 1]]`.
     start: Vec<u32>,
     incident: Vec<u32>,
-    fill: Vec<u32>,
     taken: Vec<bool>,
     visited: Vec<bool>,
     pairs: Vec<[u8; 3]>,
@@ -290,67 +294,79 @@ struct PairSplit {
 }
 
 impl PairSplit {
-    fn run(&mut self, edges: &[(u8, u8)]) {
-        self.edges.clear();
-        self.edges.extend_from_slice(edges);
-        self.start.clear();
-        self.start.resize(257, 0);
-        for &(j, k) in edges {
-            self.start[j as usize + 1] += 1;
-            if k != j {
-                self.start[k as usize + 1] += 1;
+    /// Splits `self.edges`.
+    fn run(&mut self) {
+        self.local.resize(256, u16::MAX);
+        self.vertices.clear();
+        for &(j, k) in &self.edges {
+            for v in [j, k] {
+                if self.local[v as usize] == u16::MAX {
+                    self.local[v as usize] = self.vertices.len() as u16;
+                    self.vertices.push(v);
+                }
             }
         }
-        for v in 0..256 {
-            self.start[v + 1] += self.start[v];
+        let n = self.vertices.len();
+        self.start.clear();
+        self.start.resize(n + 2, 0);
+        for &(j, k) in &self.edges {
+            self.start[self.local[j as usize] as usize + 2] += 1;
+            if k != j {
+                self.start[self.local[k as usize] as usize + 2] += 1;
+            }
         }
-        self.fill.clear();
-        self.fill.extend_from_slice(&self.start[..256]);
+        for v in 2..n + 2 {
+            self.start[v] += self.start[v - 1];
+        }
+        // start[v + 1] is where vertex v's edges go; it ends at their end.
         self.incident.clear();
-        self.incident.resize(self.start[256] as usize, 0);
-        for (n, &(j, k)) in edges.iter().enumerate() {
+        self.incident.resize(self.start[n + 1] as usize, 0);
+        for (e, &(j, k)) in self.edges.iter().enumerate() {
             let ends = [j, k];
             for &v in &ends[..if j == k { 1 } else { 2 }] {
-                let at = &mut self.fill[v as usize];
-                self.incident[*at as usize] = n as u32;
+                let at = &mut self.start[self.local[v as usize] as usize + 1];
+                self.incident[*at as usize] = e as u32;
                 *at += 1;
             }
         }
         self.taken.clear();
-        self.taken.resize(edges.len(), false);
+        self.taken.resize(self.edges.len(), false);
         self.visited.clear();
-        self.visited.resize(256, false);
+        self.visited.resize(n, false);
         self.pairs.clear();
         self.singles.clear();
-        for (n, &(j, _)) in edges.iter().enumerate() {
-            if !self.taken[n] {
+        for e in 0..self.edges.len() {
+            if !self.taken[e] {
                 // Both ends are unvisited: a visited vertex has taken all its edges.
-                self.visit(j, None);
+                self.visit(self.local[self.edges[e].0 as usize], None);
             }
+        }
+        for &v in &self.vertices {
+            self.local[v as usize] = u16::MAX;
         }
     }
 
-    /// Visits `v` (reached through edge `parent`): takes and pairs its untaken edges; returns
-    /// whether the parent edge was used here.
-    fn visit(&mut self, v: u8, parent: Option<usize>) -> bool {
+    /// Visits vertex `v` (reached through edge `parent`): takes and pairs its untaken edges;
+    /// returns whether the parent edge was used here.
+    fn visit(&mut self, v: u16, parent: Option<usize>) -> bool {
         self.visited[v as usize] = true;
-        let other = |e: (u8, u8)| if e.0 == v { e.1 } else { e.0 };
+        let b = self.vertices[v as usize];
+        let other = |e: (u8, u8)| if e.0 == b { e.1 } else { e.0 };
         let mut open: Option<usize> = None;
-        let at = self.start[v as usize] as usize..self.start[v as usize + 1] as usize;
-        for t in at {
+        for t in self.start[v as usize] as usize..self.start[v as usize + 1] as usize {
             let n = self.incident[t] as usize;
-            let e = self.edges[n];
             if self.taken[n] {
                 continue;
             }
             self.taken[n] = true;
-            let u = other(e);
+            let u = other(self.edges[n]);
+            let lu = self.local[u as usize];
             // A tree edge stays here unless the child used it; a loop or an edge back to a
             // visited vertex stays here.
-            let stays = u == v || self.visited[u as usize] || !self.visit(u, Some(n));
+            let stays = u == b || self.visited[lu as usize] || !self.visit(lu, Some(n));
             if stays {
                 match open.take() {
-                    Some(m) => self.pairs.push([v, other(self.edges[m]), u]),
+                    Some(m) => self.pairs.push([b, other(self.edges[m]), u]),
                     None => open = Some(n),
                 }
             }
@@ -358,7 +374,7 @@ impl PairSplit {
         match (open, parent) {
             (Some(m), Some(p)) => {
                 self.pairs
-                    .push([v, other(self.edges[m]), other(self.edges[p])]);
+                    .push([b, other(self.edges[m]), other(self.edges[p])]);
                 true
             }
             (Some(m), None) => {
@@ -428,7 +444,8 @@ mod tests {
                     edges.push(e);
                 }
             }
-            split.run(&edges);
+            split.edges.clone_from(&edges);
+            split.run();
             let mut got: Vec<(u8, u8)> = split
                 .pairs
                 .iter()
