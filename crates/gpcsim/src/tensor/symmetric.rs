@@ -229,17 +229,7 @@ impl TensorBuilder<'_> {
             others.set_len(2 * nnz);
             values.set_len(nnz);
         }
-        SparseTensor {
-            order: 3,
-            slot_sizes: self.slots.iter().map(|b| b.len()).collect(),
-            row_start,
-            block_of_row: vec![0; rows],
-            blocks: vec![RowBlock {
-                first_entry: 0,
-                others,
-                values,
-            }],
-        }
+        self.one_block(row_start, others, values)
     }
 
     /// Whether [`TensorBuilder::build_symmetric4`] applies: order 4 (walked by pair lists) with
@@ -345,11 +335,19 @@ impl TensorBuilder<'_> {
             others.set_len(3 * nnz);
             values.set_len(nnz);
         }
+        self.one_block(row_start, others, values)
+    }
+}
+
+impl TensorBuilder<'_> {
+    /// The tensor of this builder's slots held in one block: rows `row_start`, entries
+    /// `others` (the other slots' indices) and `values`.
+    fn one_block(&self, row_start: Vec<usize>, others: Vec<u32>, values: Vec<f64>) -> SparseTensor {
         SparseTensor {
-            order: 4,
+            order: self.slots.len(),
             slot_sizes: self.slots.iter().map(|b| b.len()).collect(),
+            block_of_row: vec![0; row_start.len() - 1],
             row_start,
-            block_of_row: vec![0; rows],
             blocks: vec![RowBlock {
                 first_entry: 0,
                 others,
