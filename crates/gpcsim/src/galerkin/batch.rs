@@ -882,26 +882,7 @@ unsafe fn batch_paired_avx2(c: &PairedRows, xa: &[f64], xb: &[f64], out: &mut [f
                         word = word.add(1);
                         pair!(l0, h0, l1, h1, w, 0);
                     }
-                    for _ in 0..singles / 4 {
-                        let w = *word;
-                        word = word.add(1);
-                        single!(l0, h0, w, 0);
-                        single!(l1, h1, w, 1);
-                        single!(l2, h2, w, 2);
-                        single!(l3, h3, w, 3);
-                    }
-                    let left = singles % 4;
-                    if left > 0 {
-                        let w = *word;
-                        word = word.add(1);
-                        single!(l0, h0, w, 0);
-                        if left > 1 {
-                            single!(l1, h1, w, 1);
-                        }
-                        if left > 2 {
-                            single!(l2, h2, w, 2);
-                        }
-                    }
+                    four_per_word!(single, singles, word, [l0 h0] [l1 h1] [l2 h2] [l3 h3]);
                     let w = _mm256_set1_pd(*c.class_weight.get_unchecked(q));
                     let lo = _mm256_add_pd(_mm256_add_pd(l0, l1), _mm256_add_pd(l2, l3));
                     let hi = _mm256_add_pd(_mm256_add_pd(h0, h1), _mm256_add_pd(h2, h3));
@@ -911,26 +892,7 @@ unsafe fn batch_paired_avx2(c: &PairedRows, xa: &[f64], xb: &[f64], out: &mut [f
                 }
                 let (mut l0, mut l1, mut l2, mut l3) = (z, z, z, z);
                 let (mut h0, mut h1, mut h2, mut h3) = (z, z, z, z);
-                for _ in 0..rest_len / 4 {
-                    let w = *word;
-                    word = word.add(1);
-                    weighted!(l0, h0, w, 0);
-                    weighted!(l1, h1, w, 1);
-                    weighted!(l2, h2, w, 2);
-                    weighted!(l3, h3, w, 3);
-                }
-                let left = rest_len % 4;
-                if left > 0 {
-                    let w = *word;
-                    word = word.add(1);
-                    weighted!(l0, h0, w, 0);
-                    if left > 1 {
-                        weighted!(l1, h1, w, 1);
-                    }
-                    if left > 2 {
-                        weighted!(l2, h2, w, 2);
-                    }
-                }
+                four_per_word!(weighted, rest_len, word, [l0 h0] [l1 h1] [l2 h2] [l3 h3]);
                 let f = _mm256_set1_pd(*c.row_scale.get_unchecked(r));
                 let lo = _mm256_add_pd(_mm256_add_pd(l0, l1), _mm256_add_pd(l2, l3));
                 let hi = _mm256_add_pd(_mm256_add_pd(h0, h1), _mm256_add_pd(h2, h3));

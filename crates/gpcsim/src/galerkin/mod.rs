@@ -42,6 +42,36 @@
 //! R. G. Ghanem, P. D. Spanos, *Stochastic Finite Elements: A Spectral Approach*, 1991;
 //! D. Xiu, *Numerical Methods for Stochastic Computations*, Princeton 2010, ch. 6.
 
+/// Entries stored four to a word (`$word`, a pointer advanced past each word read), `$n` of
+/// them: `$entry!(lo, hi, word, e)` for entry `e` of each word into the accumulator pair `e`
+/// of the four given, the last word partly used. Shared by the paired AVX2 kernels.
+macro_rules! four_per_word {
+    ($entry:ident, $n:expr, $word:ident, [$l0:ident $h0:ident] [$l1:ident $h1:ident]
+     [$l2:ident $h2:ident] [$l3:ident $h3:ident]) => {{
+        let n = $n;
+        for _ in 0..n / 4 {
+            let w = *$word;
+            $word = $word.add(1);
+            $entry!($l0, $h0, w, 0);
+            $entry!($l1, $h1, w, 1);
+            $entry!($l2, $h2, w, 2);
+            $entry!($l3, $h3, w, 3);
+        }
+        let left = n % 4;
+        if left > 0 {
+            let w = *$word;
+            $word = $word.add(1);
+            $entry!($l0, $h0, w, 0);
+            if left > 1 {
+                $entry!($l1, $h1, w, 1);
+            }
+            if left > 2 {
+                $entry!($l2, $h2, w, 2);
+            }
+        }
+    }};
+}
+
 mod batch;
 mod dispatch;
 mod kernels;
