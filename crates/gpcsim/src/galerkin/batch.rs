@@ -1027,6 +1027,16 @@ mod tests {
             }
         }
         let rows = entries.rows.len();
+        // Lane l's one-scenario records.
+        let records = |l: usize| {
+            let x: Vec<f64> = (0..m)
+                .map(|i| xa[i * L + l])
+                .chain((0..m).map(|i| xb[i * L + l]))
+                .collect();
+            let mut y = vec![0.0; m * QuadraticBlock::RECORD];
+            kernels::fill_records(&[(0, 0, 1)], &x, m, &scale, &mut y);
+            y
+        };
         // The paired layout on AVX2: its batched kernel against its one-scenario one.
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
@@ -1036,12 +1046,7 @@ mod tests {
             // SAFETY: j, k < m; rows 0..23 fit `out`; the features were detected.
             unsafe { batch_paired_avx2(&paired, &sa, &sb, &mut out) };
             for l in 0..L {
-                let x: Vec<f64> = (0..m)
-                    .map(|i| xa[i * L + l])
-                    .chain((0..m).map(|i| xb[i * L + l]))
-                    .collect();
-                let mut y = vec![0.0; m * QuadraticBlock::RECORD];
-                kernels::fill_records(&[(0, 0, 1)], &x, m, &scale, &mut y);
+                let y = records(l);
                 let mut sums = vec![vec![0.0; rows]; 4];
                 let dst: [*mut f64; 4] = std::array::from_fn(|q| sums[q].as_mut_ptr());
                 // SAFETY: basis indices < m; rows 0..23 fit; the features were detected.
@@ -1060,12 +1065,7 @@ mod tests {
             // SAFETY: j, k < m; rows 0..23 fit `out`; the features were detected.
             unsafe { batched(&tensor, &sa, &sb, &mut out) };
             for l in 0..L {
-                let x: Vec<f64> = (0..m)
-                    .map(|i| xa[i * L + l])
-                    .chain((0..m).map(|i| xb[i * L + l]))
-                    .collect();
-                let mut y = vec![0.0; m * QuadraticBlock::RECORD];
-                kernels::fill_records(&[(0, 0, 1)], &x, m, &scale, &mut y);
+                let y = records(l);
                 // SAFETY: offsets 16 j, 16 k + 8 with j, k < m.
                 let sums = unsafe { kernels::row_sums(single, &tensor, &y) };
                 for r in 0..rows {

@@ -94,6 +94,13 @@ pub(super) struct Code {
     pub(super) acc_row: u32,
 }
 
+impl Code {
+    /// Rows of a block's scratch: up to and including [`Code::acc_row`].
+    pub(super) fn scratch_rows(&self) -> usize {
+        self.acc_row as usize + 1
+    }
+}
+
 /// The passes of `program` as one instruction list (see the module docs), for a table of
 /// `monomials` state monomials and `states` states.
 pub(super) fn lower(program: &[Op], monomials: usize, states: usize) -> Code {

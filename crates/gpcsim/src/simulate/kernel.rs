@@ -42,8 +42,9 @@ impl<T: Real> Buffers<T> {
         let fused = plan.fuses_euler();
         let rows = plan.bounds.scratch_rows;
         let one = T::from_f64(1.0);
-        // Monomial rows of up to MAX_BLOCK lanes; the last row of a block of width W is at
-        // (rows − 1)·W, so fill everything from the smallest such start with ones.
+        // Scratch rows of up to MAX_BLOCK lanes; the row of ones of a block of width W is at
+        // monomials·W, so fill everything from the smallest such start with ones (the rows
+        // after it are written by every block before they are read).
         let mut block = LaneBuf::new(z, rows * MAX_BLOCK);
         block[plan.monomials..].fill(one);
         let mut lane = vec![z; rows];

@@ -338,9 +338,10 @@ impl BatchPlan {
             }
         }
 
+        let code = lower(&program, ordered.len(), system.states.len());
         let bounds = Bounds {
             states: system.states.len(),
-            scratch_rows: ordered.len() + 3 + system.states.len(),
+            scratch_rows: code.scratch_rows(),
             input_monomials: grouped.input_monomials.len(),
             weights: weights.len(),
             kappas: kappa_const.len(),
@@ -358,7 +359,7 @@ impl BatchPlan {
             kappa_timed,
             weights,
             used_time_functions: (0..used.len()).filter(|&m| used[m]).collect(),
-            code: lower(&program, ordered.len(), system.states.len()),
+            code,
             bounds,
             program,
             nonpolynomial,
